@@ -1,0 +1,59 @@
+# The towel scene: physics, robot, initial-position procedure, shape changes, state rule, labels.
+timestep: 0.005          # s (DESIGN.md: discrete integrator, CG solver, 5 ms)
+integrator: discrete
+solver: CG
+air_damping: 2.0e-3      # N s/m per vertex dof (model.dof_damping), else the cloth swings ~15 s
+hang_point: [0.0, 0.0, 1.0]   # m: where the holding gripper presents the cloth to the camera
+floor_z: 0.0             # m: a vertex below this means the cloth was dropped
+table:
+  height: 0.3            # m, top surface; the table is moved away after the lift
+  half_size: [0.6, 0.6]  # m
+robot:
+  home: [[0.5, 0.3, 1.4], [-0.5, 0.3, 1.4]]  # m: rest position of each free gripper (0, 1), out of view
+  grasp_radius: 0.03     # m: grasp fails when no cloth vertex lies within this of the target
+  patch_radius: 0.025    # m: held vertices lie within this of the nearest vertex (torque needs ~6)
+  patch_max: 6           # vertices per gripper (pool of connect equalities)
+  speed: 0.6             # m/s, moves while holding cloth
+  free_speed: 1.5        # m/s, moves of an empty gripper
+  rotate_speed: 180.0    # deg/s about the vertical axis
+  shake: {amplitude: 0.05, frequency: 2.0, cycles: 3}   # m, Hz, periods (vertical)
+  slide_step: 0.02       # m: Follow-Edge re-pinches the cloth every this distance (sliding pinch)
+  unfold_spread: 0.95    # Unfold pulls the held points apart to this fraction of their rest distance
+  reach: {enabled: false, center: [0.0, 0.0, 1.0], radius: 0.9}  # optional reachability limit
+# Settle: the cloth is settled when the fastest vertex moves slower than speed_tol for hold_time;
+# after max_time the observation is taken anyway and `settled` is False in the step info.
+settle: {speed_tol: 0.03, hold_time: 0.15, max_time: 4.0}
+limits:
+  max_stretch: 0.5       # largest edge strain (len/len0 - 1) before the simulation counts as blown up
+  max_speed: 30.0        # m/s: any vertex faster than this counts as blown up
+initial_position:
+  drop_height: 0.04      # m above the table
+  bump_amplitude: 0.04   # m: random smooth bumps on the flat sheet before the drop (crumpling)
+  bump_waves: 3          # number of random sine waves summed
+  drop_time: 0.6         # s of simulated fall and crumple on the table
+  lift_speed: 0.6        # m/s
+shape_change:
+  probability: 0.75      # chance that the free hand changes the cloth's shape before the views
+  modes: {forward: 1.0, backward: 1.0, curl: 1.0}   # relative weights
+  fold_fraction: [0.25, 0.6]  # how far across the sheet the corner is carried (fraction of width)
+  lift: [0.0, 0.08]      # m: vertical offset of the carried corner
+  depth: 0.06            # m: how far in front of / behind the sheet the corner is carried
+  tuck: 0.5              # curl: fraction of the carry brought back under the flap
+states:
+  corner_tol: 0.035      # m (material): lateral vertex this close to a free corner = real corner
+  held_corner_tol: 0.035 # m (material): the held point counts as a corner within this
+  flap_visible_min: 0.35 # visible fraction of the flap above which a fold is forward
+  visibility_tol: 0.01   # m: a point is visible when no surface lies this much in front of it
+  max_fold: 0.6          # folds reaching further than this fraction of the diagonal are unknown
+  fold_angle: 90.0       # deg between flap and sheet normals above which the flap counts as folded
+labels:
+  gamma: 0.35            # m: depth filter Z_EE +- gamma (chosen: half the largest cloth's diagonal)
+  canny: {low: 30, high: 60, aperture: 3}   # on depth scaled to 8 bits over the 2*gamma window
+  paint_width: 0.012     # m: width of the painted hem band on the cloth
+  paint_rgb: [0.1, 0.8, 0.15]
+  cloth_rgb: [0.85, 0.82, 0.78]
+  paint_hue: [40, 85]    # OpenCV hue range (0-180) segmented as paint
+  paint_min_saturation: 90
+  label_radius: 3        # px: a V_d pixel within this of painted pixels is physical (Y_hat)
+  exact_radius: 3        # px: the same radius for the exact (mesh) labelling
+  exact_sample: 0.002    # m: spacing of points sampled along the mesh border

@@ -1,0 +1,101 @@
+"""Dataset files: one compressed .npz per settled configuration (all its views), plus manifest.json.
+
+Arrays per configuration file (V views): depth_mm (V,H,W) uint16, Kinect-style millimetres,
+0 = missing; labels / labels_exact (V,H,W) uint8 class maps (0 background, 1 physical,
+2 non-physical; V_d = labels > 0); paint (V,H,W) bool painted-hem mask; rgb (V,H,W,3) the
+painted-hem colour image (labels only); intrinsics (V,3,3); extrinsics (V,4,4) camera-to-world;
+gripper_poses (V,2,7); z_ee, angle (V,); per-view ground truth left/right_state, *_pixel,
+corner_pixels (V,4,2), corner_visible (V,4); held0/held1 vertex ids; meta (JSON bytes).
+"""
+from __future__ import annotations
+
+import json
+import os
+import re
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+FORMAT_VERSION = 1
+_NAME = re.compile(r"^cfg_(\d{6})\.npz$")
+
+
+def config_path(out, index: int) -> Path:
+    return Path(out) / f"cfg_{index:06d}.npz"
+
+
+def write_npz_atomic(path, arrays: dict) -> None:
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            np.savez_compressed(f, **arrays)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_json_atomic(path, obj) -> None:
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        json.dump(obj, f, indent=2, sort_keys=True)
+    os.replace(tmp, path)
+
+
+def clean_temp(out) -> None:
+    for p in Path(out).glob("*.tmp"):
+        p.unlink()
+
+
+def existing_indices(out) -> set[int]:
+    return {int(m.group(1)) for p in Path(out).iterdir() if (m := _NAME.match(p.name))}
+
+
+def load_configuration(path) -> dict:
+    """All arrays of one configuration file, with `meta` decoded and `depth` in metres."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no dataset file {path}")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            out = {k: z[k] for k in z.files}
+    except (OSError, ValueError) as e:
+        raise ValueError(f"{path} is not a readable dataset file: {e}") from None
+    out["meta"] = json.loads(out["meta"].tobytes().decode())
+    out["depth"] = out["depth_mm"].astype(np.float32) / 1000.0
+    return out
+
+
+class Dataset:
+    """Read access to a generated dataset directory, frame by frame."""
+
+    def __init__(self, root):
+        self.root = Path(root)
+        mp = self.root / "manifest.json"
+        if not mp.exists():
+            raise FileNotFoundError(f"{self.root} has no manifest.json: not a dataset (run python -m clothsim.generate)")
+        self.manifest = json.loads(mp.read_text())
+        if self.manifest.get("format") != FORMAT_VERSION:
+            raise ValueError(f"{self.root}: dataset format {self.manifest.get('format')} != {FORMAT_VERSION}")
+        self.files = sorted(config_path(self.root, i) for i in existing_indices(self.root))
+
+    def __len__(self) -> int:
+        return len(self.files)
+
+    def configuration(self, i: int) -> dict:
+        return load_configuration(self.files[i])
+
+    def frames(self):
+        """Yield (configuration index, view index, dict of that view's arrays)."""
+        for i, f in enumerate(self.files):
+            c = load_configuration(f)
+            V = c["depth_mm"].shape[0]
+            for v in range(V):
+                yield i, v, {k: (a[v] if isinstance(a, np.ndarray) and a.ndim and a.shape[0] == V else a)
+                             for k, a in c.items()}

@@ -1,0 +1,238 @@
+"""Dataset generation: `python -m clothsim.generate [cloth=train] [data=small] [workers=2] [seed=0]`.
+
+Each settled configuration (initial position, then an optional shape change by the free hand)
+is seen from `data.views` viewpoints. The dataset ORBITS THE CAMERA about the vertical axis
+through the holding gripper (360/V degrees apart; seed 004's 40 bins of 9 degrees at V = 40)
+instead of turning the cloth: the views of one configuration show exactly the same cloth shape,
+and no settle is spent per view. The Env's Rotate action does turn the cloth.
+
+One file per configuration, written atomically (temp file + rename), so a killed run restarted
+with the same arguments resumes with no duplicate and no lost sample. A blown-up simulation
+(NaN, over-stretch, dropped cloth) is logged and retried with a new seed; it is never saved.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import multiprocessing as mp
+import os
+import sys
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+from .dataset import FORMAT_VERSION, config_path, write_npz_atomic
+from .params import KNOWN_CLOTHS, RANDOMISED_FIELDS, ConfigError, cloth_params
+from .scene import SimulationError
+
+log = logging.getLogger("clothsim.generate")
+
+
+def config_seed(seed: int, index: int, attempt: int) -> int:
+    """A reproducible seed for configuration `index`, retry `attempt`."""
+    return int(np.random.SeedSequence([int(seed), int(index), int(attempt)]).generate_state(1)[0])
+
+
+def randomised_cloth(cfg, rng: np.random.Generator):
+    """The cloth of this configuration: the training towel's physics within +- randomise_physics."""
+    base = cloth_params(cfg["cloth"])
+    frac = float(cfg["data"].get("randomise_physics", 0.0))
+    if base.name != "train" or frac <= 0:
+        return base, {}
+    if frac > 0.10 + 1e-12:
+        raise ConfigError(f"data.randomise_physics={frac} exceeds the allowed +-10 % of the training towel")
+    factors = {k: float(rng.uniform(1 - frac, 1 + frac)) for k in RANDOMISED_FIELDS}
+    return base.scaled(factors), factors
+
+
+def make_configuration(cfg, seed: int, shape_change: bool = True):
+    """Build a World in a settled configuration. Returns (world, record). Caller closes world."""
+    from .world import World
+
+    rng = np.random.default_rng(seed)
+    cloth, factors = randomised_cloth(cfg, rng)
+    world = World(cloth, cfg["world"], cfg["camera"])
+    try:
+        info = world.initial_position(rng)
+        mode = world.shape_change(rng) if shape_change else "none"
+    except BaseException:
+        world.close()
+        raise
+    rec = dict(info, seed=int(seed), cloth=cloth.to_dict(), physics_factors=factors, shape_change=mode)
+    return world, rec, rng
+
+
+def _render_configuration(cfg, index: int, seed: int) -> dict:
+    world, rec, rng = make_configuration(cfg, seed)
+    try:
+        V = int(cfg["data"]["views"])
+        frames = []
+        for k in range(V):
+            angle = 360.0 * k / V
+            f = world.render(world.view_pose(angle), rng)
+            f["angle"] = angle
+            frames.append(f)
+    finally:
+        world.close()
+    stack = lambda key, dt=None: np.stack([np.asarray(f[key], dt) for f in frames])
+    arrays = {
+        "depth_mm": np.rint(stack("depth") * 1000).astype(np.uint16),
+        "labels": stack("labels", np.uint8),
+        "labels_exact": stack("labels_exact", np.uint8),
+        "paint": stack("paint", bool),
+        "intrinsics": stack("intrinsics", np.float32),
+        "extrinsics": stack("extrinsics", np.float32),
+        "gripper_poses": stack("gripper_poses", np.float32),
+        "z_ee": stack("z_ee", np.float32),
+        "angle": stack("angle", np.float32),
+        "left_state": np.array([f["gt"]["left"]["state"] for f in frames], np.int8),
+        "right_state": np.array([f["gt"]["right"]["state"] for f in frames], np.int8),
+        "left_pixel": np.array([f["gt"]["left"]["pixel"] for f in frames], np.float32),
+        "right_pixel": np.array([f["gt"]["right"]["pixel"] for f in frames], np.float32),
+        "corner_pixels": np.array([f["gt"]["corner_pixels"] for f in frames], np.float32),
+        "corner_visible": np.array([f["gt"]["corner_visible"] for f in frames], bool),
+        "held_corner": np.array(frames[0]["gt"]["held_corner"], np.int8),
+        "held0": np.asarray(frames[0]["held"][0], np.int32),
+        "held1": np.asarray(frames[0]["held"][1], np.int32),
+    }
+    if cfg["data"].get("store_rgb", True):
+        arrays["rgb"] = stack("rgb", np.uint8)
+    rec = dict(rec, index=index, views=V)
+    arrays["meta"] = np.frombuffer(json.dumps(rec, sort_keys=True).encode(), np.uint8)
+    return arrays
+
+
+def work(args) -> dict:
+    """Worker: produce configuration `index`, retrying blown-up simulations with new seeds."""
+    cfg, out, index = args
+    errors = []
+    for attempt in range(int(cfg["max_retries"]) + 1):
+        seed = config_seed(cfg["seed"], index, attempt)
+        t = time.perf_counter()
+        try:
+            arrays = _render_configuration(cfg, index, seed)
+        except SimulationError as e:
+            errors.append(f"seed {seed}: {e}")
+            continue
+        write_npz_atomic(config_path(out, index), arrays)
+        return {"index": index, "ok": True, "seed": seed, "attempt": attempt,
+                "seconds": time.perf_counter() - t, "errors": errors}
+    return {"index": index, "ok": False, "errors": errors}
+
+
+def _init_worker():
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    try:
+        import cv2
+        cv2.setNumThreads(1)
+    except ImportError:  # pragma: no cover
+        pass
+
+
+def validate(cfg) -> None:
+    cloth_params(cfg["cloth"])
+    d = cfg["data"]
+    for k in ("configurations", "views"):
+        if int(d[k]) < 1:
+            raise ConfigError(f"data.{k} must be >= 1, got {d[k]}")
+    if int(cfg["workers"]) < 1:
+        raise ConfigError(f"workers must be >= 1, got {cfg['workers']}")
+    if cfg["cloth"]["name"] not in KNOWN_CLOTHS:
+        raise ConfigError(f"unknown cloth {cfg['cloth']['name']!r}")
+
+
+def generate(cfg, out: str | os.PathLike, progress: bool = True) -> dict:
+    """Write (or complete) the dataset described by cfg into out. Returns the manifest."""
+    from tqdm import tqdm
+
+    from .dataset import clean_temp, existing_indices, write_json_atomic
+
+    cfg = _plain(cfg)
+    validate(cfg)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    clean_temp(out)
+    manifest_path = out / "manifest.json"
+    ident = {k: cfg[k] for k in ("world", "cloth", "camera", "data", "seed")}
+    if manifest_path.exists():
+        old = json.loads(manifest_path.read_text())
+        if old.get("config") != ident:
+            raise ConfigError(f"{out} holds a dataset made with another config; choose another out=")
+    write_json_atomic(manifest_path, {"format": FORMAT_VERSION, "config": ident, "complete": False})
+    n = int(cfg["data"]["configurations"])
+    todo = [i for i in range(n) if i not in existing_indices(out)]
+    results, failed = [], []
+    jobs = [(cfg, str(out), i) for i in todo]
+    bar = tqdm(total=n, initial=n - len(todo), desc=f"{cfg['cloth']['name']} configurations",
+               disable=not progress, unit="cfg")
+    workers = min(int(cfg["workers"]), max(1, len(todo)))
+    if workers == 1:
+        _init_worker()
+        it = map(work, jobs)
+        pool = None
+    else:
+        pool = mp.get_context("spawn").Pool(workers, initializer=_init_worker, maxtasksperchild=20)
+        it = pool.imap_unordered(work, jobs)
+    try:
+        for r in it:
+            for e in r["errors"]:
+                log.warning("configuration %d: blown up, retried: %s", r["index"], e)
+            (results if r["ok"] else failed).append(r)
+            bar.update(1)
+    finally:
+        bar.close()
+        if pool is not None:
+            pool.close()
+            pool.join()
+    if failed:
+        raise SimulationError(f"{len(failed)} configurations failed after {cfg['max_retries']} retries: "
+                              f"{[f['index'] for f in failed]}")
+    have = sorted(existing_indices(out))
+    manifest = {"format": FORMAT_VERSION, "config": ident, "complete": len(have) == n,
+                "configurations": n, "views": int(cfg["data"]["views"]), "frames": n * int(cfg["data"]["views"]),
+                "randomised_physics": cfg["cloth"]["name"] == "train" and cfg["data"]["randomise_physics"] > 0,
+                "randomise_physics_fraction": cfg["data"]["randomise_physics"] if cfg["cloth"]["name"] == "train" else 0.0,
+                "view_mode": "camera orbit about the vertical axis through the holding gripper",
+                "labels_for_training": "labels (painted hem, seed 003)",
+                "labels_for_scoring": "labels_exact (mesh border projected, depth-tested)"}
+    write_json_atomic(manifest_path, manifest)
+    return manifest
+
+
+def _plain(cfg) -> dict:
+    try:
+        from omegaconf import DictConfig, OmegaConf
+        if isinstance(cfg, DictConfig):
+            c = OmegaConf.to_container(cfg, resolve=True)
+            c.pop("hydra", None)
+            return c
+    except ImportError:  # pragma: no cover
+        pass
+    return cfg
+
+
+def main() -> None:
+    import hydra
+    from omegaconf import DictConfig
+
+    from .configs import CONFIG_DIR
+
+    @hydra.main(config_path=str(CONFIG_DIR), config_name="generate", version_base="1.3")
+    def _run(cfg: DictConfig) -> None:
+        try:
+            validate(_plain(cfg))
+        except ConfigError as e:
+            print(f"error: {e}", file=sys.stderr)
+            raise SystemExit(2)
+        m = generate(cfg, cfg.out)
+        from .contact_sheet import contact_sheet
+        png = contact_sheet(cfg.out, samples=int(cfg.contact_sheet.samples), seed=int(cfg.seed))
+        print(f"dataset: {cfg.out} ({m['frames']} frames), contact sheet: {png}")
+
+    _run()
+
+
+if __name__ == "__main__":
+    main()

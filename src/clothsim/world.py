@@ -1,0 +1,169 @@
+"""The world: scene + robot + camera, the initial-position procedure, observations and labels."""
+from __future__ import annotations
+
+from contextlib import contextmanager
+
+import numpy as np
+
+from . import labels as L
+from .camera import Camera, apply_noise, orbit_pose
+from .edges import edge_set
+from .params import ClothParams
+from .robot import Robot
+from .scene import TEX_SIZE, ClothScene, SimulationError
+from .states import lateral_states
+
+HOLDER, FREE = 0, 1  # the arm that presents the cloth, and the one that manipulates it
+
+
+class World:
+    """One simulated cell. Build it, `initial_position(rng)`, then observe / act. Close it."""
+
+    def __init__(self, cloth: ClothParams, world_cfg, cam_cfg):
+        self.cloth, self.cfg, self.cam_cfg = cloth, world_cfg, cam_cfg
+        self.scene = ClothScene(cloth, world_cfg)
+        self.robot = Robot(self.scene, world_cfg["robot"])
+        lab = world_cfg["labels"]
+        self.scene.model.tex_data[:] = L.hem_texture(TEX_SIZE, lab["paint_width"], cloth.width,
+                                                     cloth.height, lab).ravel()
+        self.camera = Camera(self.scene.model, cam_cfg)
+        self.info: dict = {}
+
+    def close(self):
+        self.camera.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    @contextmanager
+    def _scripted(self):
+        self.robot.settle_after = False
+        try:
+            yield
+        finally:
+            self.robot.settle_after = True
+
+    # --- the initial position (seeds 003 and 000) ----------------------------------------------
+    def crumple(self, rng: np.random.Generator) -> None:
+        """A randomly bumped, turned flat sheet dropped on the table."""
+        ip, sc = self.cfg["initial_position"], self.scene
+        uv = sc.uv - sc.uv.mean(0)
+        th = rng.uniform(0, 2 * np.pi)
+        R = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+        xy = uv @ R.T + rng.uniform(-0.05, 0.05, 2)
+        z = np.zeros(len(uv))
+        for _ in range(int(ip["bump_waves"])):
+            k = rng.normal(size=2)
+            k *= rng.uniform(4, 14) / np.linalg.norm(k)
+            z += np.sin(uv @ k + rng.uniform(0, 2 * np.pi))
+        z = self.cfg["table"]["height"] + ip["drop_height"] + ip["bump_amplitude"] * (z - z.min()) / (np.ptp(z) + 1e-9)
+        sc.set_vertex_positions(np.column_stack([xy, z]))
+        sc.step(int(round(ip["drop_time"] / sc.dt)))
+        sc.check()
+
+    def initial_position(self, rng: np.random.Generator) -> dict:
+        """Crumple, grasp a random point, lift, grasp the lowest point, release the first."""
+        sc, rb, cfg = self.scene, self.robot, self.cfg
+        hang = np.asarray(cfg["hang_point"], float)
+        self.crumple(rng)
+        with self._scripted():
+            first = int(rng.integers(sc.nvert))
+            r = rb.grasp(FREE, sc.verts[first].copy())
+            if not r.ok:
+                raise SimulationError("initial grasp failed: " + r.message)
+            rb.move(FREE, [hang])
+            sc.data.mocap_pos[sc.table_mocap] = [0, 0, -10]  # table out of the way
+        sc.settle()
+        with self._scripted():
+            low = int(np.argmin(sc.verts[:, 2]))
+            r = rb.grasp(HOLDER, sc.verts[low].copy())
+            if not r.ok:
+                raise SimulationError("regrasp of the lowest point failed: " + r.message)
+            aside = hang + np.array([0.0, 0.0, 0.0])
+            aside[0] += 0.25
+            rb.move(HOLDER, [aside])
+            rb.release(FREE)
+            rb.move(FREE, [cfg["robot"]["home"][FREE]])
+            rb.move(HOLDER, [hang])
+        settled, _ = sc.settle()
+        self.info = {"first_grasp_vertex": first, "lowest_vertex": low, "settled": settled}
+        return self.info
+
+    def shape_change(self, rng: np.random.Generator) -> str:
+        """Seed 003's operators reshaped the towel between rounds of images; here the free hand
+        carries a lateral corner forward, backward or into a curl over the sheet, and lets go."""
+        p = self.cfg["shape_change"]
+        if rng.random() >= p["probability"]:
+            return "none"
+        from .states import held_corner
+        sc, rb = self.scene, self.robot
+        hc = held_corner(sc, rb.held[HOLDER], self.cfg["states"]["held_corner_tol"])
+        if hc < 0:
+            return "none"
+        modes = list(p["modes"].keys())
+        w = np.array([p["modes"][k] for k in modes], float)
+        mode = modes[int(rng.choice(len(modes), p=w / w.sum()))]
+        corner = sc.corners[[(hc + 1) % 4, (hc + 3) % 4][int(rng.integers(2))]]
+        verts = sc.verts.copy()
+        c = verts[corner].copy()
+        centroid = verts.mean(0)
+        _, _, vt = np.linalg.svd(verts - centroid, full_matrices=False)
+        n = vt[2]
+        eye = orbit_pose(self.cam_cfg, rb.pos(HOLDER)[:2])[:3, 3]
+        if n @ (eye - centroid) < 0:
+            n = -n
+        axis = rb.pos(HOLDER)
+        inward = np.array([axis[0] - c[0], axis[1] - c[1], 0.0])
+        inward -= (inward @ n) * n
+        inward /= np.linalg.norm(inward) + 1e-9
+        across = rng.uniform(*p["fold_fraction"]) * self.cloth.width
+        up = np.array([0, 0, rng.uniform(*p["lift"])])
+        side = -1.0 if mode == "backward" else 1.0
+        p1 = c + side * n * p["depth"] + inward * across * 0.5 + up
+        p2 = c + side * n * 0.015 + inward * across + up
+        path = [p1, p2]
+        if mode == "curl":
+            p3 = p2 - n * (p["depth"] * 0.5) - inward * across * p["tuck"] - up * 0.5
+            path = [p1, p2, p3]
+        with self._scripted():
+            r = rb.grasp(FREE, c)
+            if not r.ok:
+                return "none"
+            rb.move(FREE, path)
+            rb.release(FREE)
+            rb.move(FREE, [self.cfg["robot"]["home"][FREE]])
+        sc.settle()
+        return mode
+
+    # --- observation and labels ----------------------------------------------------------------
+    def view_pose(self, azimuth_offset_deg: float = 0.0) -> np.ndarray:
+        return orbit_pose(self.cam_cfg, self.robot.pos(HOLDER)[:2], azimuth_offset_deg)
+
+    def z_ee(self, T_wc: np.ndarray) -> float:
+        """Depth of the holding gripper in the camera frame (centre of seed 003's depth filter)."""
+        return float((self.robot.pos(HOLDER) - T_wc[:3, 3]) @ T_wc[:3, 2])
+
+    def render(self, T_wc: np.ndarray, rng: np.random.Generator, with_labels: bool = True) -> dict:
+        """Depth frame (noisy, as the sensor reports it) and, for datasets, labels and ground truth."""
+        cam, sc = self.camera, self.scene
+        cam.set_pose(T_wc, sc.data)
+        true = cam.render_depth(sc.data)
+        depth = apply_noise(true, rng, self.cam_cfg)
+        out = {"depth": depth, "intrinsics": cam.K.astype(np.float32), "extrinsics": T_wc.astype(np.float32),
+               "gripper_poses": self.robot.poses()}
+        if not with_labels:
+            return out
+        lab = self.cfg["labels"]
+        z_ee = self.z_ee(T_wc)
+        vd = edge_set(depth, z_ee, lab["gamma"], lab["canny"]["low"], lab["canny"]["high"], lab["canny"]["aperture"])
+        rgb = cam.render_rgb(sc.data)
+        phys, paint = L.painted_labels(vd, rgb, lab)
+        exact = L.exact_labels(vd, sc.verts, sc.border, cam.K, T_wc, true, lab, self.cfg["states"]["visibility_tol"])
+        gt = lateral_states(sc, self.robot.held[HOLDER], cam.K, T_wc, true, self.cfg["states"])
+        out.update(depth_true=true, rgb=rgb, paint=paint, vd=vd, labels=L.class_map(vd, phys),
+                   labels_exact=L.class_map(vd, exact), z_ee=z_ee, gt=gt,
+                   held=[h.copy() for h in self.robot.held])
+        return out
