@@ -32,20 +32,22 @@ initial_position:
   bump_waves: 3          # number of random sine waves summed
   drop_time: 0.6         # s of simulated fall and crumple on the table
   lift_speed: 0.6        # m/s
+  face_camera: true      # turn the holding gripper so the sheet faces the camera (from the mesh)
+  face_jitter: 30.0      # deg: random residual turn after facing
 shape_change:
   probability: 0.75      # chance that the free hand changes the cloth's shape before the views
   modes: {forward: 1.0, backward: 1.0, curl: 1.0}   # relative weights
   fold_fraction: [0.25, 0.6]  # how far across the sheet the corner is carried (fraction of width)
-  lift: [0.0, 0.08]      # m: vertical offset of the carried corner
-  depth: 0.06            # m: how far in front of / behind the sheet the corner is carried
-  tuck: 0.5              # curl: fraction of the carry brought back under the flap
+  drop: [0.05, 0.2]      # m: how far down the carried corner is laid
+  depth: 0.08            # m: how far in front of / behind the sheet the corner is carried
+  gap: 0.02              # m: distance from the sheet at which the corner is laid down
+  tuck: 0.5              # curl: fraction of the carry pushed back under the flap
 states:
-  corner_tol: 0.035      # m (material): lateral vertex this close to a free corner = real corner
+  corner_tol: 0.04       # m (material): lateral vertex this close to a free corner = real corner
   held_corner_tol: 0.035 # m (material): the held point counts as a corner within this
-  flap_visible_min: 0.35 # visible fraction of the flap above which a fold is forward
   visibility_tol: 0.01   # m: a point is visible when no surface lies this much in front of it
+  layer_gap: 0.003       # m: a surface this far behind a point counts as a layer behind it
   max_fold: 0.6          # folds reaching further than this fraction of the diagonal are unknown
-  fold_angle: 90.0       # deg between flap and sheet normals above which the flap counts as folded
 labels:
   gamma: 0.35            # m: depth filter Z_EE +- gamma (chosen: half the largest cloth's diagonal)
   canny: {low: 30, high: 60, aperture: 3}   # on depth scaled to 8 bits over the 2*gamma window
@@ -57,3 +59,8 @@ labels:
   label_radius: 3        # px: a V_d pixel within this of painted pixels is physical (Y_hat)
   exact_radius: 3        # px: the same radius for the exact (mesh) labelling
   exact_sample: 0.002    # m: spacing of points sampled along the mesh border
+env:
+  max_steps: 30          # Env steps before truncation
+  shape_change: true     # reset() applies the free hand's random shape change (as the datasets do)
+  path_points: 8         # waypoints in the Move / Follow-Edge action's path
+  workspace: [[-0.8, -0.8, 0.1], [0.8, 0.8, 1.6]]   # m: bounds of the action space's 3D targets

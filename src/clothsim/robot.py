@@ -140,6 +140,23 @@ class Robot:
         self._attach(arm, verts)
         return self._result("grasp", True, f"holding {len(verts)} vertices")
 
+    def grasp_vertex(self, arm: int, vertex: int) -> ActionResult:
+        """Scripted procedures only (they know the mesh): chase a vertex as it swings, then grasp."""
+        arm = self._check_arm(arm)
+        sc = self.scene
+        mid = sc.gripper_mocap[arm]
+        step = self._speed(arm) * sc.dt
+        for k in range(int(10.0 / sc.dt)):
+            gap = sc.verts[vertex] - sc.data.mocap_pos[mid]
+            dist = float(np.linalg.norm(gap))
+            if dist < 1e-3:
+                break
+            sc.data.mocap_pos[mid] += gap * min(1.0, step / dist)
+            sc.step()
+            if k % 100 == 0:
+                sc.check()
+        return self.grasp(arm, sc.verts[vertex].copy())
+
     def release(self, arm: int) -> ActionResult:
         arm = self._check_arm(arm)
         was = self.holding(arm)

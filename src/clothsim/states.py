@@ -2,16 +2,16 @@
 
 The rule (tolerances in world/towel.yaml `states`):
   1. The lateral point is the vertex with the smallest (left) / largest (right) image column.
-  2. Its reference corner c is the nearer, in material (flat-cloth) distance g, of the cloth's
-     corners other than the held one and the one diagonally opposite it.
-  3. g <= corner_tol: REAL_CORNER.
-  4. g > max_fold * diagonal, or the held point is not a corner: UNKNOWN.
-  5. The flap (vertices nearer c than 0.8 g) is folded when its mean normal makes more than
-     fold_angle degrees with the mean normal of the sheet just beyond the fold (distance g..g+5 cm);
-     not folded: UNKNOWN (a hem with no corner at the lateral point).
-  6. Folded: the fold is FORWARD when at least flap_visible_min of the flap's vertices are visible
-     (the flap lies on the camera's side), else BACKWARD; a forward fold is VISIBLE or HIDDEN by
-     the visibility of corner c itself.
+  2. UNKNOWN when the held point is not a corner, or the lateral point lies within corner_tol
+     (material distance) of the held corner or of the corner diagonally opposite it.
+  3. Its reference corner c is the nearer, in material (flat-cloth) distance g, of the two other
+     corners. g <= corner_tol: REAL_CORNER.
+  4. c visible (nothing lies more than visibility_tol in front of it): FORWARD_VISIBLE (the corner
+     shows inside the silhouette, on a flap folded toward the camera).
+  5. c hidden: when the rest of the sheet (vertices at material distance >= g from c) passes
+     BEHIND c, near its line of sight (within 1.5 grid spacings), c is tucked in front of the
+     sheet under its own flap: FORWARD_HIDDEN. Otherwise the sheet hides c from in front: BACKWARD.
+  6. c outside the image, or g > max_fold * diagonal: UNKNOWN.
 """
 from __future__ import annotations
 
@@ -22,17 +22,6 @@ from .labels import visible
 
 REAL_CORNER, BACKWARD, FORWARD_VISIBLE, FORWARD_HIDDEN, UNKNOWN = range(5)
 STATE_NAMES = ("real_corner", "folded_backward", "forward_visible", "forward_hidden", "unknown")
-
-
-def vertex_normals(verts: np.ndarray, index: np.ndarray) -> np.ndarray:
-    grid = verts[index]  # (nx, ny, 3)
-    du = np.gradient(grid, axis=0)
-    dv = np.gradient(grid, axis=1)
-    n = np.cross(du, dv)
-    n /= np.linalg.norm(n, axis=-1, keepdims=True) + 1e-12
-    out = np.zeros_like(verts)
-    out[index.ravel()] = n.reshape(-1, 3)
-    return out
 
 
 def held_corner(scene, held: np.ndarray, tol: float) -> int:
@@ -49,43 +38,38 @@ def lateral_states(scene, held_by_holder: np.ndarray, K, T_wc, depth_true, cfg) 
     """State, vertex, pixel and reference corner of the left and right lateral points."""
     verts = scene.verts.copy()
     uv, z = project(verts, K, T_wc)
-    vis_tol = cfg["visibility_tol"]
-    vis = visible(uv, z, depth_true, vis_tol)
+    vis = visible(uv, z, depth_true, cfg["visibility_tol"])
     hc = held_corner(scene, held_by_holder, cfg["held_corner_tol"])
-    normals = vertex_normals(verts, scene.index)
     diag = float(np.hypot(scene.cloth.width, scene.cloth.height))
+    mat = scene.uv
+    h, w = depth_true.shape
     out = {}
     for side, v in (("left", int(np.argmin(uv[:, 0]))), ("right", int(np.argmax(uv[:, 0])))):
-        rec = {"vertex": v, "pixel": uv[v].tolist(), "corner": -1, "g": float("nan")}
+        rec = {"vertex": v, "pixel": uv[v].tolist(), "corner": -1, "g": float("nan"), "state": UNKNOWN}
+        out[side] = rec
         if hc < 0:
-            rec["state"] = UNKNOWN
-            out[side] = rec
+            continue
+        gd = lambda c: float(np.linalg.norm(mat[scene.corners[c]] - mat[v]))
+        if min(gd(hc), gd((hc + 2) % 4)) <= cfg["corner_tol"]:
             continue
         cands = [(hc + 1) % 4, (hc + 3) % 4]
-        mat = scene.uv
-        gs = [float(np.linalg.norm(mat[scene.corners[c]] - mat[v])) for c in cands]
+        gs = [gd(c) for c in cands]
         c = cands[int(np.argmin(gs))]
-        g = min(gs)
-        cv = scene.corners[c]
+        g, cv = min(gs), scene.corners[c]
         rec.update(corner=int(c), g=g)
+        cu, cvv = np.rint(uv[cv]).astype(int)
         if g <= cfg["corner_tol"]:
-            state = REAL_CORNER
-        elif g > cfg["max_fold"] * diag:
-            state = UNKNOWN
+            rec["state"] = REAL_CORNER
+        elif g > cfg["max_fold"] * diag or not (0 <= cu < w and 0 <= cvv < h):
+            rec["state"] = UNKNOWN
+        elif vis[cv]:
+            rec["state"] = FORWARD_VISIBLE
         else:
-            dist = np.linalg.norm(mat - mat[cv], axis=1)
-            flap = dist < 0.8 * g
-            main = (dist >= g) & (dist <= g + 0.05)
-            nf, nm = normals[flap].mean(0), normals[main].mean(0)
-            cosang = float(nf @ nm / (np.linalg.norm(nf) * np.linalg.norm(nm) + 1e-12))
-            if cosang > np.cos(np.radians(cfg["fold_angle"])):
-                state = UNKNOWN
-            elif vis[flap].mean() >= cfg["flap_visible_min"]:
-                state = FORWARD_VISIBLE if vis[cv] else FORWARD_HIDDEN
-            else:
-                state = BACKWARD
-        rec["state"] = state
-        out[side] = rec
+            rest = np.linalg.norm(mat - mat[cv], axis=1) >= g
+            r_px = K[0, 0] * 1.5 * max(scene.cloth.spacing) / z[cv]
+            near_ray = rest & (np.linalg.norm(uv - uv[cv], axis=1) <= r_px)
+            behind = near_ray & (z > z[cv] + cfg["layer_gap"])
+            rec["state"] = FORWARD_HIDDEN if behind.any() else BACKWARD
     out["held_corner"] = hc
     out["corner_pixels"] = uv[scene.corners].tolist()
     out["corner_visible"] = vis[scene.corners].tolist()

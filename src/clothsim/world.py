@@ -71,7 +71,7 @@ class World:
         self.crumple(rng)
         with self._scripted():
             first = int(rng.integers(sc.nvert))
-            r = rb.grasp(FREE, sc.verts[first].copy())
+            r = rb.grasp_vertex(FREE, first)
             if not r.ok:
                 raise SimulationError("initial grasp failed: " + r.message)
             rb.move(FREE, [hang])
@@ -79,7 +79,7 @@ class World:
         sc.settle()
         with self._scripted():
             low = int(np.argmin(sc.verts[:, 2]))
-            r = rb.grasp(HOLDER, sc.verts[low].copy())
+            r = rb.grasp_vertex(HOLDER, low)
             if not r.ok:
                 raise SimulationError("regrasp of the lowest point failed: " + r.message)
             aside = hang + np.array([0.0, 0.0, 0.0])
@@ -89,7 +89,22 @@ class World:
             rb.move(FREE, [cfg["robot"]["home"][FREE]])
             rb.move(HOLDER, [hang])
         settled, _ = sc.settle()
-        self.info = {"first_grasp_vertex": first, "lowest_vertex": low, "settled": settled}
+        ip = cfg["initial_position"]
+        turn = 0.0
+        if ip["face_camera"]:
+            # present the sheet to the camera (seed 003 Fig. 8), up to a random residual turn
+            verts = sc.verts.copy()
+            _, _, vt = np.linalg.svd(verts - verts.mean(0), full_matrices=False)
+            n = vt[2]
+            view = self.view_pose(0.0)[:3, 2]
+            a = np.arctan2(n[1], n[0]) - np.arctan2(-view[1], -view[0])
+            a = (a + np.pi / 2) % np.pi - np.pi / 2          # the sheet has two faces
+            turn = -a + np.radians(rng.uniform(-1, 1) * ip["face_jitter"])
+            with self._scripted():
+                rb.rotate(HOLDER, turn)
+            settled, _ = sc.settle()
+        self.info = {"first_grasp_vertex": first, "lowest_vertex": low, "settled": settled,
+                     "present_turn_deg": float(np.degrees(turn))}
         return self.info
 
     def shape_change(self, rng: np.random.Generator) -> str:
@@ -106,30 +121,35 @@ class World:
         modes = list(p["modes"].keys())
         w = np.array([p["modes"][k] for k in modes], float)
         mode = modes[int(rng.choice(len(modes), p=w / w.sum()))]
-        corner = sc.corners[[(hc + 1) % 4, (hc + 3) % 4][int(rng.integers(2))]]
+        T = self.view_pose(0.0)
+        eye = T[:3, 3]
         verts = sc.verts.copy()
+        # the lateral corner to carry: one of the two free corners, at random
+        corner = sc.corners[[(hc + 1) % 4, (hc + 3) % 4][int(rng.integers(2))]]
         c = verts[corner].copy()
-        centroid = verts.mean(0)
-        _, _, vt = np.linalg.svd(verts - centroid, full_matrices=False)
-        n = vt[2]
-        eye = orbit_pose(self.cam_cfg, rb.pos(HOLDER)[:2])[:3, 3]
-        if n @ (eye - centroid) < 0:
-            n = -n
         axis = rb.pos(HOLDER)
+        toward = eye - axis
+        toward[2] = 0
+        toward /= np.linalg.norm(toward)          # horizontal, from the sheet to the camera
         inward = np.array([axis[0] - c[0], axis[1] - c[1], 0.0])
-        inward -= (inward @ n) * n
-        inward /= np.linalg.norm(inward) + 1e-9
+        inward -= (inward @ toward) * toward
+        inward /= np.linalg.norm(inward) + 1e-9   # horizontal, toward the hanging axis
         across = rng.uniform(*p["fold_fraction"]) * self.cloth.width
-        up = np.array([0, 0, rng.uniform(*p["lift"])])
+        drop = np.array([0, 0, -rng.uniform(*p["drop"])])
         side = -1.0 if mode == "backward" else 1.0
-        p1 = c + side * n * p["depth"] + inward * across * 0.5 + up
-        p2 = c + side * n * 0.015 + inward * across + up
-        path = [p1, p2]
+        front = c + side * toward * p["depth"]
+        # fold the corner down and inward on one face of the sheet: gravity then keeps the flap
+        # hanging folded instead of swinging it back open
+        p1 = front + inward * across * 0.5 + drop * 0.5
+        p2 = c + side * toward * p["gap"] + inward * across + drop
+        path = [front, p1, p2]
         if mode == "curl":
-            p3 = p2 - n * (p["depth"] * 0.5) - inward * across * p["tuck"] - up * 0.5
-            path = [p1, p2, p3]
+            # push the corner back under its own flap (between flap and sheet): a forward fold
+            # whose corner the flap hides
+            p3 = p2 - side * toward * p["gap"] - inward * across * p["tuck"] - drop * p["tuck"]
+            path.append(p3)
         with self._scripted():
-            r = rb.grasp(FREE, c)
+            r = rb.grasp_vertex(FREE, int(corner))
             if not r.ok:
                 return "none"
             rb.move(FREE, path)

@@ -1,0 +1,128 @@
+"""Joint left x right ground-truth corner-state tables over many initial positions, per cloth.
+
+For each initial position (seeded), the state is read from the default camera view twice: right
+after the plain initial-position procedure ("without") and after the free hand's randomised shape
+change ("with"). Results are appended as JSON lines (resumable), then tabulated.
+
+    python benchmarks/corner_states.py --cloths train a b c d --n 500 --workers 2
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def one(args):
+    cloth, i, seed0, overrides = args
+    from clothsim.configs import compose
+    from clothsim.generate import config_seed, make_configuration
+    from clothsim.scene import SimulationError
+    from clothsim.world import HOLDER
+    from clothsim.states import lateral_states
+
+    cfg = compose("generate", [f"cloth={cloth}", *overrides])
+    from omegaconf import OmegaConf
+    cfg = OmegaConf.to_container(cfg, resolve=True)
+    t = time.perf_counter()
+    for attempt in range(cfg["max_retries"] + 1):
+        seed = config_seed(seed0, i, attempt)
+        try:
+            world, rec, rng = make_configuration(cfg, seed, shape_change=False)
+        except SimulationError as e:
+            continue
+        try:
+            def read():
+                T = world.view_pose(0.0)
+                world.camera.set_pose(T, world.scene.data)
+                true = world.camera.render_depth(world.scene.data)
+                gt = lateral_states(world.scene, world.robot.held[HOLDER], world.camera.K, T, true,
+                                    cfg["world"]["states"])
+                strain = world.scene.edge_strain()
+                return gt, float(np.percentile(strain, 95)), float(strain.max())
+            gt0, p95, smax = read()
+            try:
+                mode = world.shape_change(rng)
+            except SimulationError:
+                continue
+            gt1, _, _ = read()
+        finally:
+            world.close()
+        return {"cloth": cloth, "i": i, "seed": seed, "held_corner": gt0["held_corner"],
+                "without": [gt0["left"]["state"], gt0["right"]["state"]],
+                "with": [gt1["left"]["state"], gt1["right"]["state"]], "mode": mode,
+                "g_without": [gt0["left"]["g"], gt0["right"]["g"]], "g_with": [gt1["left"]["g"], gt1["right"]["g"]],
+                "strain_p95": p95, "strain_max": smax, "settled": rec["settled"],
+                "seconds": time.perf_counter() - t}
+    return {"cloth": cloth, "i": i, "failed": True}
+
+
+def table(rows, key):
+    from clothsim.states import STATE_NAMES
+    M = np.zeros((5, 5), int)
+    for r in rows:
+        M[r[key][0], r[key][1]] += 1
+    n = max(1, M.sum())
+    short = ["real", "back", "fwd-vis", "fwd-hid", "unknown"]
+    lines = ["left \\ right " + " ".join(f"{s:>8}" for s in short) + "   total  left%"]
+    for a in range(5):
+        lines.append(f"{short[a]:>12} " + " ".join(f"{M[a, b]:8d}" for b in range(5))
+                     + f"  {M[a].sum():6d} {100 * M[a].sum() / n:5.1f}")
+    lines.append(f"{'total':>12} " + " ".join(f"{M[:, b].sum():8d}" for b in range(5)))
+    lines.append(f"{'right%':>12} " + " ".join(f"{100 * M[:, b].sum() / n:8.1f}" for b in range(5)))
+    return "\n".join(lines), M
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--cloths", nargs="+", default=["train", "a", "b", "c", "d"])
+    ap.add_argument("--n", type=int, default=500)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--seed", type=int, default=1000)
+    ap.add_argument("--out", default=str(ROOT / "data" / "corner_states"))
+    ap.add_argument("--report-only", action="store_true")
+    ap.add_argument("--override", nargs="*", default=[], help="Hydra overrides, e.g. world.shape_change.probability=1")
+    a = ap.parse_args()
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    from tqdm import tqdm
+    for cloth in a.cloths:
+        f = out / f"{cloth}.jsonl"
+        done = set()
+        if f.exists():
+            done = {json.loads(l)["i"] for l in f.read_text().splitlines() if l.strip()}
+        todo = [(cloth, i, a.seed, a.override) for i in range(a.n) if i not in done]
+        if todo and not a.report_only:
+            with mp.get_context("spawn").Pool(a.workers) as pool, f.open("a") as fh:
+                for r in tqdm(pool.imap_unordered(one, todo), total=len(todo), desc=cloth):
+                    fh.write(json.dumps(r) + "\n")
+                    fh.flush()
+    for cloth in a.cloths:
+        f = out / f"{cloth}.jsonl"
+        if not f.exists():
+            continue
+        rows = [json.loads(l) for l in f.read_text().splitlines() if l.strip()]
+        ok = [r for r in rows if not r.get("failed")]
+        print(f"\n=== cloth {cloth}: {len(ok)} initial positions ({len(rows) - len(ok)} failed after retries); "
+              f"held point is a corner in {100 * np.mean([r['held_corner'] >= 0 for r in ok]):.1f} %; "
+              f"edge strain p95 {np.median([r['strain_p95'] for r in ok]) * 100:.2f} % (median), "
+              f"max {np.max([r['strain_max'] for r in ok]) * 100:.1f} %; "
+              f"{np.mean([r['seconds'] for r in ok]):.1f} s per position")
+        for key in ("without", "with"):
+            t, M = table(ok, key)
+            print(f"-- {key} shape changes --\n{t}")
+        modes = {}
+        for r in ok:
+            modes[r["mode"]] = modes.get(r["mode"], 0) + 1
+        print("shape changes:", modes)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

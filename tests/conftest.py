@@ -1,0 +1,34 @@
+import os
+
+os.environ.setdefault("MUJOCO_GL", "osmesa")
+os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+
+import pytest
+from omegaconf import OmegaConf
+
+# Small grid, small camera, short settles: the real configs, shrunk.
+TINY = [
+    "cloth.grid=[9,7]",
+    "camera.width=128", "camera.height=106", "camera.fx=91.4", "camera.fy=91.4",
+    "world.settle.max_time=1.0",
+    "data.configurations=2", "data.views=2",
+    "world.labels.label_radius=1", "world.labels.exact_radius=1",
+]
+
+
+@pytest.fixture
+def tiny_cfg():
+    from clothsim.configs import compose
+
+    def make(*extra):
+        return OmegaConf.to_container(compose("generate", TINY + list(extra)), resolve=True)
+    return make
+
+
+@pytest.fixture
+def full_cfg():
+    from clothsim.configs import compose
+
+    def make(*extra):
+        return OmegaConf.to_container(compose("generate", list(extra)), resolve=True)
+    return make

@@ -1,0 +1,71 @@
+import subprocess
+import sys
+
+import pytest
+
+from clothsim.params import ConfigError, cloth_params
+
+
+def test_every_cloth_config_is_valid(full_cfg):
+    sizes = {}
+    for name in ("train", "a", "b", "c", "d"):
+        c = cloth_params(full_cfg(f"cloth={name}")["cloth"])
+        sizes[name] = c
+    # the table, fixed here so that nobody tunes it
+    assert (sizes["train"].width, sizes["train"].height, sizes["train"].mass) == (0.50, 0.34, 0.060)
+    assert sizes["b"].young < sizes["train"].young < sizes["c"].young  # b softest, c stiffest
+    assert sizes["c"].width * sizes["c"].height > sizes["a"].width * sizes["a"].height
+
+
+@pytest.mark.parametrize("key,value,msg", [
+    ("width", -0.5, "cloth.width must be > 0"),
+    ("mass", 0, "cloth.mass must be > 0"),
+    ("grid", [2, 5], "cloth.grid must be two integers >= 3"),
+    ("grid", "x", "cloth.grid must be two integers"),
+    ("name", "towel9", "not a known cloth"),
+    ("young", "soft", "cloth.young must be a number"),
+])
+def test_bad_cloth_values_are_named(full_cfg, key, value, msg):
+    c = dict(full_cfg()["cloth"])
+    c[key] = value
+    with pytest.raises(ConfigError, match=msg):
+        cloth_params(c)
+
+
+@pytest.mark.parametrize("override,msg", [
+    ("cloth.width=-1", "cloth.width must be > 0"),
+    ("cloth.grid=[2,9]", "cloth.grid must be two integers >= 3"),
+    ("data.views=0", "data.views must be >= 1"),
+])
+def test_cli_stops_at_start_with_a_clear_error(override, msg, tmp_path):
+    p = subprocess.run([sys.executable, "-m", "clothsim.generate", override, f"out={tmp_path}/ds"],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2, p.stderr
+    assert msg in p.stderr
+    assert not (tmp_path / "ds").exists()  # nothing was simulated or written
+
+
+def test_cli_unknown_cloth_is_rejected(tmp_path):
+    p = subprocess.run([sys.executable, "-m", "clothsim.generate", "cloth=towel9", f"out={tmp_path}/ds"],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode != 0
+    assert "towel9" in p.stderr
+
+
+def test_randomised_physics_stays_within_ten_percent(full_cfg):
+    import numpy as np
+    from clothsim.generate import randomised_cloth
+
+    cfg = full_cfg()
+    base = cloth_params(cfg["cloth"])
+    for s in range(20):
+        c, f = randomised_cloth(cfg, np.random.default_rng(s))
+        assert all(0.9 - 1e-9 <= v <= 1.1 + 1e-9 for v in f.values())
+        assert abs(c.mass / base.mass - 1) <= 0.1 + 1e-9
+    cfg["data"]["randomise_physics"] = 0.2
+    with pytest.raises(ConfigError, match="10 %"):
+        randomised_cloth(cfg, np.random.default_rng(0))
+    # evaluation cloths are never randomised
+    cfg_b = full_cfg("cloth=b")
+    c, f = randomised_cloth(cfg_b, np.random.default_rng(0))
+    assert f == {} and c == cloth_params(cfg_b["cloth"])

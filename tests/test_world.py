@@ -1,0 +1,172 @@
+import numpy as np
+import pytest
+
+from clothsim.camera import look_at
+from clothsim.params import cloth_params
+from clothsim.robot import ActionError
+from clothsim.states import BACKWARD, FORWARD_HIDDEN, FORWARD_VISIBLE, REAL_CORNER, lateral_states
+from clothsim.world import FREE, HOLDER, World
+
+
+@pytest.fixture
+def world(tiny_cfg):
+    cfg = tiny_cfg("cloth.grid=[13,9]", "world.robot.patch_radius=0.06", "camera.width=256", "camera.height=212",
+                   "camera.fx=182.75", "camera.fy=182.75")
+    w = World(cloth_params(cfg["cloth"]), cfg["world"], cfg["camera"])
+    yield w, cfg
+    w.close()
+
+
+def test_initial_position_hangs_from_a_corner(world):
+    w, cfg = world
+    info = w.initial_position(np.random.default_rng(3))
+    sc, rb = w.scene, w.robot
+    assert rb.holding(HOLDER) and not rb.holding(FREE)
+    from clothsim.states import held_corner
+    assert held_corner(sc, rb.held[HOLDER], cfg["world"]["states"]["held_corner_tol"]) >= 0
+    # hanging below the gripper at the hang point, not stretched
+    np.testing.assert_allclose(rb.pos(HOLDER), cfg["world"]["hang_point"], atol=1e-9)
+    assert sc.verts[:, 2].max() < rb.pos(HOLDER)[2] + 0.05
+    assert sc.edge_strain().max() < 0.1
+    assert np.isfinite(sc.verts).all()
+
+
+def test_grasp_fails_and_says_so_far_from_the_cloth(world):
+    w, _ = world
+    w.initial_position(np.random.default_rng(0))
+    r = w.robot.grasp(FREE, [0.5, -0.5, 0.3])
+    assert not r.ok and "no cloth within" in r.message
+    assert not w.robot.holding(FREE)
+    with pytest.raises(ActionError, match="arm must be 0 or 1"):
+        w.robot.grasp(2, [0, 0, 1])
+    with pytest.raises(ActionError, match="finite world-frame 3D point"):
+        w.robot.grasp(FREE, [0, np.nan, 1])
+
+
+def test_reach_limit_is_optional(world):
+    w, _ = world
+    w.robot.cfg["reach"]["enabled"] = True
+    with pytest.raises(ActionError, match="out of reach"):
+        w.robot.move(FREE, [[3.0, 0, 1.0]])
+
+
+def test_rotate_turns_the_held_cloth_in_sim_time(world):
+    w, _ = world
+    w.initial_position(np.random.default_rng(1))
+    sc = w.scene
+    axis = w.robot.pos(HOLDER)
+    ang0 = np.arctan2(*(sc.verts[:, :2] - axis[:2]).T[::-1]).copy()
+    steps0 = sc.time_steps
+    r = w.robot.rotate(HOLDER, np.pi / 2)
+    assert r.ok
+    assert sc.time_steps - steps0 >= int(90 / 180.0 / sc.dt)  # it took simulated time
+    ang1 = np.arctan2(*(sc.verts[:, :2] - axis[:2]).T[::-1])
+    far = np.linalg.norm(sc.verts[:, :2] - axis[:2], axis=1) > 0.05
+    turn = np.angle(np.exp(1j * (ang1 - ang0)))[far]
+    assert abs(np.median(turn) - np.pi / 2) < 0.35
+
+
+def test_follow_edge_and_unfold_hold_two_corners(world):
+    w, cfg = world
+    w.initial_position(np.random.default_rng(2))
+    sc, rb = w.scene, w.robot
+    from clothsim.states import held_corner
+    hc = held_corner(sc, rb.held[HOLDER], 0.05)
+    c = sc.corners[(hc + 1) % 4]
+    r = rb.grasp_vertex(FREE, int(c))
+    assert r.ok, r.message
+    r = rb.unfold()
+    assert r.ok
+    d = np.linalg.norm(rb.pos(HOLDER) - rb.pos(FREE))
+    rest = np.linalg.norm(sc.uv[rb.held[HOLDER]].mean(0) - sc.uv[rb.held[FREE]].mean(0))
+    assert d == pytest.approx(cfg["world"]["robot"]["unfold_spread"] * rest, rel=0.05)
+    rb.release(FREE)
+    start = sc.verts[sc.border[len(sc.border) // 3]].copy()
+    path = np.stack([start, start + [0, 0, -0.05], start + [0, 0, -0.1]])
+    r = rb.follow_edge(FREE, path)
+    assert r.ok and rb.holding(FREE)
+
+
+# --- the state rule, on hand-made shapes (no physics) ---------------------------------------------
+
+def _diamond(w):
+    """The towel hanging as a flat diamond facing the camera at -y: corner 2 held at the top."""
+    sc = w.scene
+    uv = sc.uv - sc.uv[sc.corners[2]]
+    diag = sc.uv[sc.corners[0]] - sc.uv[sc.corners[2]]
+    a = -np.pi / 2 - np.arctan2(diag[1], diag[0])
+    R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    xz = uv @ R.T
+    return np.column_stack([xz[:, 0], np.zeros(len(xz)), 1.0 + xz[:, 1]])
+
+
+def _fold(pos, sc, corner, reach, dy):
+    """Fold the region within `reach` (material) of corner over the line at that distance."""
+    c_mat = sc.uv[sc.corners[corner]]
+    d = np.linalg.norm(sc.uv - c_mat, axis=1)
+    flap = d < reach
+    # fold line: perpendicular to the corner's direction from the sheet's centre, through the
+    # point at `reach` from the corner; reflect the flap's positions across it (in x-z)
+    cpos = pos[sc.corners[corner]]
+    centre = pos.mean(0)
+    n = (cpos - centre)
+    n[1] = 0
+    n /= np.linalg.norm(n)
+    line = cpos - n * reach / np.sqrt(2)
+    out = pos.copy()
+    s = (pos[flap] - line) @ n
+    out[flap] = pos[flap] - 2 * np.outer(np.maximum(s, 0), n)
+    out[flap, 1] += dy
+    return out, flap
+
+
+def _state(w, pos, cfg):
+    sc = w.scene
+    sc.set_vertex_positions(pos)
+    w.robot._attach(HOLDER, np.array([sc.corners[2]]))
+    T = look_at([0, -0.8, 0.8], [0, 0, 0.8])
+    w.camera.set_pose(T, sc.data)
+    d = w.camera.render_depth(sc.data)
+    gt = lateral_states(sc, w.robot.held[HOLDER], w.camera.K, T, d, cfg["world"]["states"])
+    return gt
+
+
+def test_state_rule_on_a_flat_diamond(world):
+    w, cfg = world
+    gt = _state(w, _diamond(w), cfg)
+    assert gt["held_corner"] == 2
+    assert gt["left"]["state"] == REAL_CORNER and gt["right"]["state"] == REAL_CORNER
+
+
+@pytest.mark.parametrize("dy,expect", [(0.02, BACKWARD), (-0.02, FORWARD_VISIBLE)])
+def test_state_rule_on_folds(world, dy, expect):
+    w, cfg = world
+    pos = _diamond(w)
+    pos, _ = _fold(pos, w.scene, 1, 0.12, dy)   # fold corner 1 over, behind (+y) or in front (-y)
+    gt = _state(w, pos, cfg)
+    side = "left" if gt["left"]["corner"] == 1 else "right"
+    assert gt[side]["corner"] == 1
+    assert gt[side]["state"] == expect, gt[side]
+
+
+def test_state_rule_on_a_curled_forward_fold(world):
+    """Fold the corner forward, then fold its tip back between the flap and the sheet."""
+    w, cfg = world
+    sc = w.scene
+    pos0 = _diamond(w)
+    c0 = pos0[sc.corners[1]].copy()
+    n = c0 - pos0.mean(0)
+    n[1] = 0
+    n /= np.linalg.norm(n)
+    r1, r2 = 0.16, 0.06
+    pos, _ = _fold(pos0, sc, 1, r1, -0.03)          # flap in front of the sheet (y = -0.03)
+    c1 = c0 - np.sqrt(2) * r1 * n                    # where the folded corner now lies (x-z)
+    tip = np.linalg.norm(sc.uv - sc.uv[sc.corners[1]], axis=1) < r2
+    line2 = c1 + n * r2 / np.sqrt(2)
+    s2 = (pos[tip] - line2) @ n
+    pos[tip] = pos[tip] - 2 * np.outer(np.minimum(s2, 0), n)
+    pos[tip, 1] = -0.015                             # between the sheet (y = 0) and the flap
+    gt = _state(w, pos, cfg)
+    side = "left" if gt["left"]["corner"] == 1 else "right"
+    assert gt[side]["corner"] == 1
+    assert gt[side]["state"] == FORWARD_HIDDEN, gt[side]
