@@ -21,16 +21,13 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def one(args):
-    cloth, i, seed0, overrides = args
-    from clothsim.configs import compose
+    cfg, i, seed0 = args
+    cloth = cfg["cloth"]["name"]
     from clothsim.generate import config_seed, make_configuration
     from clothsim.scene import SimulationError
     from clothsim.world import HOLDER
     from clothsim.states import lateral_states
 
-    cfg = compose("generate", [f"cloth={cloth}", *overrides])
-    from omegaconf import OmegaConf
-    cfg = OmegaConf.to_container(cfg, resolve=True)
     t = time.perf_counter()
     for attempt in range(cfg["max_retries"] + 1):
         seed = config_seed(seed0, i, attempt)
@@ -98,7 +95,10 @@ def main():
         done = set()
         if f.exists():
             done = {json.loads(l)["i"] for l in f.read_text().splitlines() if l.strip()}
-        todo = [(cloth, i, a.seed, a.override) for i in range(a.n) if i not in done]
+        from omegaconf import OmegaConf
+        from clothsim.configs import compose
+        cfg = OmegaConf.to_container(compose("generate", [f"cloth={cloth}", *a.override]), resolve=True)
+        todo = [(cfg, i, a.seed) for i in range(a.n) if i not in done]
         if todo and not a.report_only:
             with mp.get_context("spawn").Pool(a.workers) as pool, f.open("a") as fh:
                 for r in tqdm(pool.imap_unordered(one, todo), total=len(todo), desc=cloth):

@@ -25,5 +25,5 @@ noise:
   discontinuity: 0.03  # m: a pixel whose 3x3 neighbourhood spans more depth than this is at an edge
   p_flying: 0.25       # at an edge: depth replaced by a mix of the near and far neighbours
   p_dropout: 0.15      # at an edge: reported as 0 (missing)
-  p_random_dropout: 0.0005  # anywhere: isolated missing pixels
+  p_random_dropout: 0.0    # anywhere: isolated missing pixels (off by default; they make spurious Canny rings)
   quantum: 1.0e-3      # m: Kinect v2 reports integer millimetres

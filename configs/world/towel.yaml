@@ -35,8 +35,8 @@ initial_position:
   face_camera: true      # turn the holding gripper so the sheet faces the camera (from the mesh)
   face_jitter: 30.0      # deg: random residual turn after facing
 shape_change:
-  probability: 0.75      # chance that the free hand changes the cloth's shape before the views
-  modes: {forward: 1.0, backward: 1.0, curl: 1.0}   # relative weights
+  probability: 0.85      # chance that the free hand changes the cloth's shape before the views
+  modes: {forward: 1.0, backward: 1.0, curl: 2.0}   # relative weights
   fold_fraction: [0.25, 0.6]  # how far across the sheet the corner is carried (fraction of width)
   drop: [0.05, 0.2]      # m: how far down the carried corner is laid
   depth: 0.08            # m: how far in front of / behind the sheet the corner is carried
@@ -51,12 +51,12 @@ states:
 labels:
   gamma: 0.35            # m: depth filter Z_EE +- gamma (chosen: half the largest cloth's diagonal)
   canny: {low: 30, high: 60, aperture: 3}   # on depth scaled to 8 bits over the 2*gamma window
-  paint_width: 0.012     # m: width of the painted hem band on the cloth
+  paint_width: 0.006     # m: width of the painted hem band on the cloth (~2.7 px at 0.8 m)
   paint_rgb: [0.1, 0.8, 0.15]
   cloth_rgb: [0.85, 0.82, 0.78]
   paint_hue: [40, 85]    # OpenCV hue range (0-180) segmented as paint
   paint_min_saturation: 90
-  label_radius: 3        # px: a V_d pixel within this of painted pixels is physical (Y_hat)
+  label_radius: 2        # px: a V_d pixel within this of painted pixels is physical (Y_hat)
   exact_radius: 3        # px: the same radius for the exact (mesh) labelling
   exact_sample: 0.002    # m: spacing of points sampled along the mesh border
 env:

@@ -1,0 +1,116 @@
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from clothsim import generate as G
+from clothsim.dataset import Dataset, existing_indices, load_configuration
+from clothsim.scene import SimulationError
+from tests.conftest import TINY
+
+
+def _arrays(root):
+    return {p.name: load_configuration(p) for p in sorted(Path(root).glob("cfg_*.npz"))}
+
+
+def _same(a, b):
+    assert a.keys() == b.keys()
+    for name in a:
+        for k in a[name]:
+            if k == "meta":
+                assert a[name][k] == b[name][k]
+            else:
+                np.testing.assert_array_equal(a[name][k], b[name][k], err_msg=f"{name}:{k}")
+
+
+def test_same_seed_same_dataset_and_workers_do_not_change_it(tiny_cfg, tmp_path):
+    G.generate(tiny_cfg("seed=3"), tmp_path / "a", progress=False)
+    G.generate(tiny_cfg("seed=3", "workers=2"), tmp_path / "b", progress=False)
+    _same(_arrays(tmp_path / "a"), _arrays(tmp_path / "b"))
+    G.generate(tiny_cfg("seed=4"), tmp_path / "c", progress=False)
+    a, c = _arrays(tmp_path / "a"), _arrays(tmp_path / "c")
+    assert not np.array_equal(a["cfg_000000.npz"]["depth_mm"], c["cfg_000000.npz"]["depth_mm"])
+
+
+def test_dataset_contents(tiny_cfg, tmp_path):
+    m = G.generate(tiny_cfg(), tmp_path / "d", progress=False)
+    assert m["complete"] and m["frames"] == 4 and m["randomised_physics"]
+    ds = Dataset(tmp_path / "d")
+    c = ds.configuration(0)
+    V = 2
+    assert c["depth_mm"].shape == (V, 106, 128) and c["depth_mm"].dtype == np.uint16
+    assert set(np.unique(c["labels"])) <= {0, 1, 2} and (c["labels"] == 1).any() and (c["labels"] == 2).any()
+    np.testing.assert_allclose(c["angle"], [0, 180])
+    assert c["meta"]["cloth"]["name"] == "train" and "physics_factors" in c["meta"]
+    assert c["intrinsics"].shape == (V, 3, 3) and c["extrinsics"].shape == (V, 4, 4)
+    assert c["left_state"].shape == (V,) and c["corner_visible"].shape == (V, 4)
+    assert len(c["held0"]) > 0 and len(c["held1"]) == 0
+    frames = list(ds.frames())
+    assert len(frames) == 4 and frames[3][2]["depth"].shape == (106, 128)
+    from clothsim.contact_sheet import contact_sheet
+    import cv2
+    png = contact_sheet(tmp_path / "d", samples=3)
+    img = cv2.imread(str(png))
+    assert img.shape == (3 * 106, 4 * 128, 3)
+
+
+def test_blown_up_simulation_is_retried_and_never_saved(tiny_cfg, tmp_path, monkeypatch, caplog):
+    real = G._render_configuration
+    calls = []
+
+    def flaky(cfg, index, seed):
+        calls.append((index, seed))
+        if len([c for c in calls if c[0] == index]) == 1:
+            raise SimulationError("cloth over-stretched (injected)")
+        return real(cfg, index, seed)
+
+    monkeypatch.setattr(G, "_render_configuration", flaky)
+    G.generate(tiny_cfg("data.configurations=1"), tmp_path / "r", progress=False)
+    assert "over-stretched" in caplog.text
+    meta = load_configuration(tmp_path / "r" / "cfg_000000.npz")["meta"]
+    assert meta["seed"] == G.config_seed(0, 0, 1)  # the retry's seed, not the blown-up one
+
+
+def test_a_real_blow_up_fails_loudly_and_writes_nothing(tiny_cfg, tmp_path):
+    with pytest.raises(SimulationError, match="failed after"):
+        G.generate(tiny_cfg("data.configurations=1", "max_retries=1", "world.limits.max_stretch=-1"),
+                   tmp_path / "x", progress=False)
+    assert existing_indices(tmp_path / "x") == set()
+
+
+def test_other_config_in_same_directory_is_refused(tiny_cfg, tmp_path):
+    G.generate(tiny_cfg("data.configurations=1"), tmp_path / "o", progress=False)
+    with pytest.raises(Exception, match="another config"):
+        G.generate(tiny_cfg("data.configurations=1", "seed=9"), tmp_path / "o", progress=False)
+
+
+@pytest.mark.slow
+def test_killed_run_resumes_without_duplicates_or_losses(tiny_cfg, tmp_path):
+    over = TINY + ["data.configurations=4", "workers=1"]
+    out = tmp_path / "k"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    p = subprocess.Popen([sys.executable, "-m", "clothsim.generate", *over, f"out={out}"], env=env,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    t0 = time.time()
+    while time.time() - t0 < 300 and (not out.exists() or len(existing_indices(out)) < 2):
+        time.sleep(0.05)
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    n_before = len(existing_indices(out))
+    assert 1 <= n_before < 4
+    # a stray temp file from the kill must not survive or count
+    (out / "cfg_000003.npz.x.tmp").write_bytes(b"partial")
+    r = subprocess.run([sys.executable, "-m", "clothsim.generate", *over, f"out={out}"], env=env,
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert existing_indices(out) == {0, 1, 2, 3}
+    assert not list(out.glob("*.tmp"))
+    G.generate(tiny_cfg("data.configurations=4"), tmp_path / "ref", progress=False)
+    _same(_arrays(out), _arrays(tmp_path / "ref"))
+    assert json.loads((out / "manifest.json").read_text())["complete"]
