@@ -55,9 +55,10 @@ def test_dataset_contents(tiny_cfg, tmp_path):
     assert len(frames) == 4 and frames[3][2]["depth"].shape == (106, 128)
     from clothsim.contact_sheet import contact_sheet
     import cv2
-    png = contact_sheet(tmp_path / "d", samples=3)
+    png = contact_sheet(tmp_path / "d", samples=3, tile_h=80)
     img = cv2.imread(str(png))
-    assert img.shape == (3 * 106, 4 * 128, 3)
+    assert img.shape == (3 * 80, 4 * 60, 3)
+    assert img.std() > 5  # not blank
 
 
 def test_blown_up_simulation_is_retried_and_never_saved(tiny_cfg, tmp_path, monkeypatch, caplog):

@@ -170,3 +170,23 @@ def test_state_rule_on_a_curled_forward_fold(world):
     side = "left" if gt["left"]["corner"] == 1 else "right"
     assert gt[side]["corner"] == 1
     assert gt[side]["state"] == FORWARD_HIDDEN, gt[side]
+
+
+@pytest.mark.slow
+def test_painted_labels_agree_with_the_exact_mesh_labels(full_cfg):
+    """Seed 003's painted-hem labels against the exact labelling, on full-size frames."""
+    from clothsim.generate import make_configuration
+
+    cfg = full_cfg("world.shape_change.probability=0")
+    world, rec, rng = make_configuration(cfg, 11)
+    tp = pp = ap = 0
+    try:
+        for k in range(4):
+            f = world.render(world.view_pose(90.0 * k), rng)
+            pred, truth = f["labels"] == 1, f["labels_exact"] == 1
+            assert ((f["labels"] > 0) == f["vd"]).all() and ((f["labels_exact"] > 0) == f["vd"]).all()
+            tp, pp, ap = tp + (pred & truth).sum(), pp + pred.sum(), ap + truth.sum()
+    finally:
+        world.close()
+    assert ap > 500
+    assert tp / pp > 0.9 and tp / ap > 0.95, (tp / pp, tp / ap)

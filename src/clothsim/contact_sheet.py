@@ -32,7 +32,24 @@ def _tile(img: np.ndarray, text: str) -> np.ndarray:
     return img
 
 
-def contact_sheet(root, samples: int = 8, seed: int = 0, out=None) -> Path:
+def _crop_box(mask: np.ndarray, tile_h: int, aspect: float = 0.75):
+    """A crop of the frame around mask (the edges) with a margin, at the tile's aspect ratio."""
+    H, W = mask.shape
+    ys, xs = np.nonzero(mask)
+    if len(ys) == 0:
+        return np.s_[:, :]
+    h = min(H, int((ys.max() - ys.min()) * 1.2) + 20)
+    w = min(W, max(int(h * aspect), int((xs.max() - xs.min()) * 1.2) + 20))
+    h = min(H, max(h, int(w / aspect)))
+    cy, cx = (ys.max() + ys.min()) // 2, (xs.max() + xs.min()) // 2
+    y0 = int(np.clip(cy - h // 2, 0, H - h))
+    x0 = int(np.clip(cx - w // 2, 0, W - w))
+    return np.s_[y0:y0 + h, x0:x0 + w]
+
+
+def contact_sheet(root, samples: int = 8, seed: int = 0, out=None, tile_h: int = 320) -> Path:
+    """Rows of (depth, painted hem, labels, V_d), each cropped to the cloth; returns the PNG path."""
+    tile_w = int(tile_h * 0.75)
     ds = Dataset(root)
     rng = np.random.default_rng(seed)
     frames = [(i, v) for i in range(len(ds)) for v in range(ds.manifest.get("views", 1))]
@@ -45,11 +62,16 @@ def contact_sheet(root, samples: int = 8, seed: int = 0, out=None) -> Path:
         paint = c["rgb"][v] if "rgb" in c else (c["paint"][v][..., None] * np.array([40, 220, 40], np.uint8))
         lab = c["labels"][v]
         vd = np.repeat(((lab > 0) * 255).astype(np.uint8)[..., None], 3, 2)
-        st = f"L:{STATE_NAMES[c['left_state'][v]]} R:{STATE_NAMES[c['right_state'][v]]}"
-        rows.append(np.hstack([_tile(depth_image(d), f"cfg {i} view {v} depth"),
-                               _tile(paint.copy(), "painted hem (labels only)"),
-                               _tile(colour_labels(lab), st),
-                               _tile(vd, "V_d (Canny)")]))
+        st = f"L:{STATE_NAMES[c['left_state'][v]]}"
+        st2 = f"R:{STATE_NAMES[c['right_state'][v]]}"
+        crop = _crop_box(lab > 0, tile_h)
+        tiles = [depth_image(d), paint, colour_labels(lab), vd]
+        tiles = [cv2.resize(np.ascontiguousarray(t[crop]), (tile_w, tile_h), interpolation=cv2.INTER_NEAREST)
+                 for t in tiles]
+        names = [f"cfg {i} view {v}: depth", "painted hem (labels only)", st, "V_d (Canny)"]
+        tiles = [_tile(t, n) for t, n in zip(tiles, names)]
+        cv2.putText(tiles[2], st2, (6, 36), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+        rows.append(np.hstack(tiles))
     sheet = np.vstack(rows)
     out = Path(out) if out else Path(root) / "contact_sheet.png"
     cv2.imwrite(str(out), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
