@@ -25,8 +25,6 @@ def one(args):
     cloth = cfg["cloth"]["name"]
     from clothsim.generate import config_seed, make_configuration
     from clothsim.scene import SimulationError
-    from clothsim.world import HOLDER
-    from clothsim.states import lateral_states
 
     t = time.perf_counter()
     for attempt in range(cfg["max_retries"] + 1):
@@ -37,11 +35,7 @@ def one(args):
             continue
         try:
             def read():
-                T = world.view_pose(0.0)
-                world.camera.set_pose(T, world.scene.data)
-                true = world.camera.render_depth(world.scene.data)
-                gt = lateral_states(world.scene, world.robot.held[HOLDER], world.camera.K, T, true,
-                                    cfg["world"]["states"])
+                gt = world.ground_truth(world.view_pose(0.0))
                 strain = world.scene.edge_strain()
                 return gt, float(np.percentile(strain, 95)), float(strain.max())
             gt0, p95, smax = read()

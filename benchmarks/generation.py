@@ -57,6 +57,7 @@ def timed_generate(out: Path, *over) -> float:
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--keep", default="data/bench_paper", help="where the 1600-frame dataset is kept")
     ap.add_argument("--scale-configs", type=int, default=6, help="configurations for the 1-vs-2 worker comparison")
     a = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="clothsim_bench_"))
@@ -74,9 +75,11 @@ def main():
         rows.append((f"{nc} configurations x 40 views, 2 workers", f"{t2:.1f} s"))
         rows.append(("speed-up of 2 workers over 1 (target >= 1.7x)", f"{t1 / t2:.2f}x"))
         if not a.quick:
-            tp = timed_generate(tmp / "paper", "data=paper", "workers=2")
+            paper = Path(a.keep)
+            shutil.rmtree(paper, ignore_errors=True)
+            tp = timed_generate(paper, "data=paper", "workers=2")
             rows.append(("1600 frames at V = 40 (data=paper), 2 workers (target <= 600 s)", f"{tp:.0f} s"))
-            size = sum(p.stat().st_size for p in (tmp / "paper").glob("*.npz"))
+            size = sum(p.stat().st_size for p in paper.glob("*.npz"))
             rows.append(("dataset size on disk, 1600 frames", f"{size / 2**20:.0f} MiB"))
         rss_self = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         rss_child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024

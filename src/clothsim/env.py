@@ -6,7 +6,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .scene import SimulationError
-from .world import FREE, HOLDER, World
+from .world import FREE, World
 
 ACTIONS = ("grasp", "release", "move", "rotate", "shake", "follow_edge", "unfold")
 
@@ -68,13 +68,8 @@ class TowelEnv(gym.Env):
 
     def ground_truth(self) -> dict:
         """For scoring only: lateral states, corner pixels and visibility, held vertices."""
-        from .states import lateral_states
-
         w = self.world
-        T = w.view_pose(0.0)
-        w.camera.set_pose(T, w.scene.data)
-        true = w.camera.render_depth(w.scene.data)
-        gt = lateral_states(w.scene, w.robot.held[HOLDER], w.camera.K, T, true, self.cfg["world"]["states"])
+        gt = w.ground_truth(w.view_pose(0.0))
         gt["held"] = [h.tolist() for h in w.robot.held]
         gt["vertices"] = w.scene.verts.copy()
         gt["corners"] = w.scene.corners.tolist()

@@ -248,14 +248,13 @@ class Robot:
         d /= np.linalg.norm(d)
         half = 0.5 * self.cfg["unfold_spread"] * rest
         t0, t1 = mid - d * half, mid + d * half
-        # move both together
-        sc_ = self.scene
-        n = max(1, int(np.ceil(max(np.linalg.norm(t0 - p0), np.linalg.norm(t1 - p1)) / (self.cfg["speed"] * sc_.dt))))
+        # both grippers move together
+        n = max(1, int(np.ceil(max(np.linalg.norm(t0 - p0), np.linalg.norm(t1 - p1)) / (self.cfg["speed"] * sc.dt))))
         for k in range(1, n + 1):
             a = k / n
-            sc_.data.mocap_pos[sc_.gripper_mocap[0]] = p0 + a * (t0 - p0)
-            sc_.data.mocap_pos[sc_.gripper_mocap[1]] = p1 + a * (t1 - p1)
-            sc_.step()
+            sc.data.mocap_pos[sc.gripper_mocap[0]] = p0 + a * (t0 - p0)
+            sc.data.mocap_pos[sc.gripper_mocap[1]] = p1 + a * (t1 - p1)
+            sc.step()
             if k % 100 == 0:
-                sc_.check()
+                sc.check()
         return self._result("unfold")

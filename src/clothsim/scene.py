@@ -116,7 +116,6 @@ class ClothScene:
                                  self.index[nx - 1, ny - 1], self.index[0, ny - 1]])
         self.border = np.concatenate([self.index[:, 0], self.index[nx - 1, 1:], self.index[::-1, ny - 1][1:],
                                       self.index[0, ::-1][1:-1]])  # closed loop, no repeats
-        self.tex_uv_flip = None
         self.time_steps = 0
 
     # --- state ---------------------------------------------------------------------------------

@@ -166,6 +166,14 @@ class World:
         """Depth of the holding gripper in the camera frame (centre of seed 003's depth filter)."""
         return float((self.robot.pos(HOLDER) - T_wc[:3, 3]) @ T_wc[:3, 2])
 
+    def ground_truth(self, T_wc: np.ndarray, depth_true: np.ndarray | None = None) -> dict:
+        """Scoring only: lateral-point states, corner pixels and visibility from pose T_wc."""
+        if depth_true is None:
+            self.camera.set_pose(T_wc, self.scene.data)
+            depth_true = self.camera.render_depth(self.scene.data)
+        return lateral_states(self.scene, self.robot.held[HOLDER], self.camera.K, T_wc, depth_true,
+                              self.cfg["states"])
+
     def render(self, T_wc: np.ndarray, rng: np.random.Generator, with_labels: bool = True) -> dict:
         """Depth frame (noisy, as the sensor reports it) and, for datasets, labels and ground truth."""
         cam, sc = self.camera, self.scene
@@ -182,7 +190,7 @@ class World:
         rgb = cam.render_rgb(sc.data)
         phys, paint = L.painted_labels(vd, rgb, lab)
         exact = L.exact_labels(vd, sc.verts, sc.border, cam.K, T_wc, true, lab, self.cfg["states"]["visibility_tol"])
-        gt = lateral_states(sc, self.robot.held[HOLDER], cam.K, T_wc, true, self.cfg["states"])
+        gt = self.ground_truth(T_wc, true)
         out.update(depth_true=true, rgb=rgb, paint=paint, vd=vd, labels=L.class_map(vd, phys),
                    labels_exact=L.class_map(vd, exact), z_ee=z_ee, gt=gt,
                    held=[h.copy() for h in self.robot.held])
