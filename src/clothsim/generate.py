@@ -194,7 +194,7 @@ def generate(cfg, out: str | os.PathLike, progress: bool = True) -> dict:
                 "configurations": n, "views": int(cfg["data"]["views"]), "frames": n * int(cfg["data"]["views"]),
                 "randomised_physics": cfg["cloth"]["name"] == "train" and cfg["data"]["randomise_physics"] > 0,
                 "randomise_physics_fraction": cfg["data"]["randomise_physics"] if cfg["cloth"]["name"] == "train" else 0.0,
-                "view_mode": "camera orbit about the vertical axis through the holding gripper",
+                "view_mode": "camera orbit about the vertical axis through the hang point (where the holding gripper presents the cloth)",
                 "labels_for_training": "labels (painted hem, seed 003)",
                 "labels_for_scoring": "labels_exact (mesh border projected, depth-tested)"}
     write_json_atomic(manifest_path, manifest)

@@ -160,7 +160,10 @@ class World:
 
     # --- observation and labels ----------------------------------------------------------------
     def view_pose(self, azimuth_offset_deg: float = 0.0) -> np.ndarray:
-        return orbit_pose(self.cam_cfg, self.robot.pos(HOLDER)[:2], azimuth_offset_deg)
+        """The calibrated camera (offset 0), or a view orbiting the vertical axis through the
+        hang point, where the holding gripper presents the cloth. Fixed in the robot frame: it
+        does not follow the grippers."""
+        return orbit_pose(self.cam_cfg, np.asarray(self.cfg["hang_point"], float)[:2], azimuth_offset_deg)
 
     def z_ee(self, T_wc: np.ndarray) -> float:
         """Depth of the holding gripper in the camera frame (centre of seed 003's depth filter)."""
