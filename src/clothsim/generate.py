@@ -2,7 +2,7 @@
 
 Each settled configuration (initial position, then an optional shape change by the free hand)
 is seen from `data.views` viewpoints. The dataset ORBITS THE CAMERA about the vertical axis
-through the holding gripper (360/V degrees apart; seed 004's 40 bins of 9 degrees at V = 40)
+through the hang point, where the holding gripper presents the cloth (360/V degrees apart; seed 004's 40 bins of 9 degrees at V = 40)
 instead of turning the cloth: the views of one configuration show exactly the same cloth shape,
 and no settle is spent per view. The Env's Rotate action does turn the cloth.
 
