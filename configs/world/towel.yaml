@@ -51,7 +51,7 @@ states:
 labels:
   gamma: 0.35            # m: depth filter Z_EE +- gamma (chosen: half the largest cloth's diagonal)
   canny: {low: 30, high: 60, aperture: 3}   # on depth scaled to 8 bits over the 2*gamma window
-  paint_width: 0.006     # m: width of the painted hem band on the cloth (~2.7 px at 0.8 m)
+  paint_width: 0.004     # m: width of the painted hem band on the cloth (~1.8 px at 0.8 m)
   paint_rgb: [0.1, 0.8, 0.15]
   cloth_rgb: [0.85, 0.82, 0.78]
   paint_hue: [40, 85]    # OpenCV hue range (0-180) segmented as paint
