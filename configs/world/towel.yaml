@@ -30,8 +30,9 @@ initial_position:
   drop_height: 0.04      # m above the table
   bump_amplitude: 0.04   # m: random smooth bumps on the flat sheet before the drop (crumpling)
   bump_waves: 3          # number of random sine waves summed
+  bump_wavenumber: [4.0, 14.0]  # rad/m: range of the waves' spatial frequency
   drop_time: 0.6         # s of simulated fall and crumple on the table
-  lift_speed: 0.6        # m/s
+  regrasp_offset: 0.25   # m: the new holder moves this far sideways before the first hand lets go
   face_camera: true      # turn the holding gripper so the sheet faces the camera (from the mesh)
   face_jitter: 30.0      # deg: random residual turn after facing
 shape_change:

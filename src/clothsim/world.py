@@ -57,7 +57,7 @@ class World:
         z = np.zeros(len(uv))
         for _ in range(int(ip["bump_waves"])):
             k = rng.normal(size=2)
-            k *= rng.uniform(4, 14) / np.linalg.norm(k)
+            k *= rng.uniform(*ip["bump_wavenumber"]) / np.linalg.norm(k)
             z += np.sin(uv @ k + rng.uniform(0, 2 * np.pi))
         z = self.cfg["table"]["height"] + ip["drop_height"] + ip["bump_amplitude"] * (z - z.min()) / (np.ptp(z) + 1e-9)
         sc.set_vertex_positions(np.column_stack([xy, z]))
@@ -82,9 +82,9 @@ class World:
             r = rb.grasp_vertex(HOLDER, low)
             if not r.ok:
                 raise SimulationError("regrasp of the lowest point failed: " + r.message)
-            aside = hang + np.array([0.0, 0.0, 0.0])
-            aside[0] += 0.25
-            rb.move(HOLDER, [aside])
+            # hold the towel spread between both hands before the first lets go, so that it
+            # never hangs from the low point near the floor
+            rb.move(HOLDER, [hang + np.array([cfg["initial_position"]["regrasp_offset"], 0.0, 0.0])])
             rb.release(FREE)
             rb.move(FREE, [cfg["robot"]["home"][FREE]])
             rb.move(HOLDER, [hang])
