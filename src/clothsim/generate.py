@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .dataset import FORMAT_VERSION, config_path, write_npz_atomic
-from .params import KNOWN_CLOTHS, RANDOMISED_FIELDS, ConfigError, cloth_params
+from .params import RANDOMISED_FIELDS, ConfigError, cloth_params
 from .scene import SimulationError
 
 log = logging.getLogger("clothsim.generate")
@@ -139,8 +139,6 @@ def validate(cfg) -> None:
             raise ConfigError(f"data.{k} must be >= 1, got {d[k]}")
     if int(cfg["workers"]) < 1:
         raise ConfigError(f"workers must be >= 1, got {cfg['workers']}")
-    if cfg["cloth"]["name"] not in KNOWN_CLOTHS:
-        raise ConfigError(f"unknown cloth {cfg['cloth']['name']!r}")
 
 
 def generate(cfg, out: str | os.PathLike, progress: bool = True) -> dict:

@@ -11,7 +11,7 @@ from .edges import edge_set
 from .params import ClothParams
 from .robot import Robot
 from .scene import TEX_SIZE, ClothScene, SimulationError
-from .states import lateral_states
+from .states import held_corner, lateral_states
 
 HOLDER, FREE = 0, 1  # the arm that presents the cloth, and the one that manipulates it
 
@@ -113,7 +113,6 @@ class World:
         p = self.cfg["shape_change"]
         if rng.random() >= p["probability"]:
             return "none"
-        from .states import held_corner
         sc, rb = self.scene, self.robot
         hc = held_corner(sc, rb.held[HOLDER], self.cfg["states"]["held_corner_tol"])
         if hc < 0:
