@@ -12,6 +12,7 @@ import sys
 import numpy as np
 
 from clothsim.dataset import Dataset
+from clothsim.labels import precision_recall
 
 
 def main(root: str) -> None:
@@ -21,8 +22,7 @@ def main(root: str) -> None:
     for i in range(len(ds)):
         c = ds.configuration(i)
         for lab, ex in zip(c["labels"], c["labels_exact"]):
-            pred, truth = lab == 1, ex == 1
-            t, p, a = int((pred & truth).sum()), int(pred.sum()), int(truth.sum())
+            t, p, a = precision_recall(lab == 1, ex == 1)
             tp, pp, ap = tp + t, pp + p, ap + a
             if p and a:
                 per_p.append(t / p)

@@ -7,15 +7,9 @@ optical axis, 0 where the sensor reports nothing (out of range, dropouts).
 """
 from __future__ import annotations
 
-import os
-
+import cv2
+import mujoco
 import numpy as np
-
-os.environ.setdefault("MUJOCO_GL", "osmesa")
-os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
-
-import cv2  # noqa: E402
-import mujoco  # noqa: E402
 
 # MuJoCo's camera frame is x right, y up, z backward; OpenCV's is x right, y down, z forward.
 _MJ_TO_CV = np.diag([1.0, -1.0, -1.0])

@@ -18,7 +18,6 @@ import multiprocessing as mp
 import os
 import sys
 import time
-import traceback
 from pathlib import Path
 
 import numpy as np
