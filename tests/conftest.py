@@ -4,6 +4,7 @@ os.environ.setdefault("MUJOCO_GL", "osmesa")
 os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 
 import pytest
+import torchvision  # noqa: F401  (before any OSMesa context: see src/edgenet/__init__.py)
 from omegaconf import OmegaConf
 
 # Small grid, small camera, short settles: the real configs, shrunk.

@@ -1,0 +1,18 @@
+_target_: edgenet.datamodule.EdgeDataModule
+_convert_: all
+dataset_dir: ${dataset_dir}
+mode: crops               # set by the model config: patches (local) or crops (global, own)
+preprocess: ${preprocess}
+seed: ${seed}
+val_fraction: 0.2         # of the training towel's configurations (never cloths a-d)
+max_configurations: null  # cap, for dataset-size studies (Fig. 12 bottom)
+max_views: null
+patch: ${oc.select:model.net.patch,50}
+crop: 160                 # training crop (global / own)
+batch_size: 8
+train_batches: 100        # batches per epoch
+val_patches: 8192         # local: fixed validation patches (natural class mix)
+val_frames: 16            # global / own: whole validation frames per epoch
+with_edges: false         # own model: V_d as a second input channel
+num_workers: 0
+progress: true

@@ -1,0 +1,188 @@
+"""Lightning data for the three models: class-balanced patches (local), random crops around the
+cloth (global, own), validation on whole cloth boxes of held-out configurations."""
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import lightning.pytorch as pl
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset as TorchDataset
+
+from .frames import NONPHYSICAL, PHYSICAL, Frames, edge_epsilon, load_frames, split_by_configuration
+from .preprocess import Preprocess, cloth_box, crop, pad_for_patches, patches
+
+log = logging.getLogger(__name__)
+
+
+class PatchBatches(TorchDataset):
+    """Item i is a whole batch of class-balanced patches (half physical, half non-physical),
+    drawn with a generator seeded by (seed, epoch, i): reproducible and worker-independent."""
+
+    def __init__(self, frames: Frames, pp: Preprocess, patch: int, batch_size: int, batches: int,
+                 seed: int, balanced: bool = True):
+        self.pp, self.patch, self.bs, self.n, self.seed, self.balanced = pp, patch, batch_size, batches, seed, balanced
+        self.padded = np.stack([pad_for_patches(x, patch, pp.background) for x in frames.x])
+        f, r, c = np.nonzero(frames.labels > 0)
+        cls = frames.labels[f, r, c]
+        self.pix = {k: (f[cls == k], r[cls == k], c[cls == k]) for k in (PHYSICAL, NONPHYSICAL)}
+        self.all = (f, r, c, cls)
+        if any(len(v[0]) == 0 for v in self.pix.values()):
+            raise ValueError("the training frames hold no physical or no non-physical edge pixel")
+        self.epoch = 0
+
+    def __len__(self):
+        return self.n
+
+    def __getitem__(self, i):
+        rng = np.random.default_rng([self.seed, self.epoch, i])
+        if self.balanced:
+            parts, ys = [], []
+            for k, n in ((PHYSICAL, self.bs // 2), (NONPHYSICAL, self.bs - self.bs // 2)):
+                f, r, c = self.pix[k]
+                j = rng.integers(len(f), size=n)
+                parts.append((f[j], r[j], c[j]))
+                ys.append(np.full(n, int(k == PHYSICAL)))
+            f, r, c = (np.concatenate(p) for p in zip(*parts))
+            y = np.concatenate(ys)
+        else:
+            f, r, c, cls = self.all
+            j = rng.integers(len(f), size=self.bs)
+            f, r, c, y = f[j], r[j], c[j], (cls[j] == PHYSICAL).astype(int)
+        x = np.empty((len(f), self.patch, self.patch), np.float32)
+        for fi in np.unique(f):
+            m = f == fi
+            x[m] = patches(self.padded[fi], r[m], c[m], self.patch)
+        return torch.from_numpy(x[:, None]), torch.from_numpy(y)
+
+
+class FixedPatches(TorchDataset):
+    """Validation patches: a fixed, seeded sample of edge pixels at their natural class mix."""
+
+    def __init__(self, frames: Frames, pp: Preprocess, patch: int, n: int, batch_size: int, seed: int):
+        src = PatchBatches(frames, pp, patch, batch_size, 1, seed, balanced=False)
+        self.items = []
+        for i in range(-(-n // batch_size)):
+            src.epoch = 10_000 + i
+            self.items.append(src[0])
+
+    def __len__(self):
+        return len(self.items)
+
+    def __getitem__(self, i):
+        return self.items[i]
+
+
+def _inputs(x: np.ndarray, labels: np.ndarray, with_edges: bool) -> np.ndarray:
+    ch = [x.astype(np.float32)]
+    if with_edges:
+        ch.append((labels > 0).astype(np.float32))
+    return np.stack(ch)
+
+
+class CropBatches(TorchDataset):
+    """Random crops (crop x crop) centred near a random edge pixel of a random training frame,
+    mirrored left-right at random (a mirrored hanging towel is a valid towel)."""
+
+    def __init__(self, frames: Frames, pp: Preprocess, crop_size: int, batch_size: int, batches: int,
+                 seed: int, with_edges: bool, flip: bool = True):
+        self.fr, self.pp, self.cs, self.bs, self.n, self.seed = frames, pp, crop_size, batch_size, batches, seed
+        self.with_edges, self.flip, self.epoch = with_edges, flip, 0
+        self.edges = [np.argwhere(l > 0) for l in frames.labels]
+        if not any(len(e) for e in self.edges):
+            raise ValueError("the training frames hold no edge pixel")
+
+    def __len__(self):
+        return self.n
+
+    def __getitem__(self, i):
+        rng = np.random.default_rng([self.seed, self.epoch, i])
+        xs, ys = [], []
+        while len(xs) < self.bs:
+            f = int(rng.integers(len(self.fr)))
+            if not len(self.edges[f]):
+                continue
+            r, c = self.edges[f][rng.integers(len(self.edges[f]))] + rng.integers(-self.cs // 4, self.cs // 4 + 1, 2)
+            box = (r - self.cs // 2, r - self.cs // 2 + self.cs, c - self.cs // 2, c - self.cs // 2 + self.cs)
+            x = crop(self.fr.x[f], box, self.pp.background)
+            y = crop(self.fr.labels[f], box, 0)
+            if self.flip and rng.random() < 0.5:
+                x, y = x[:, ::-1], y[:, ::-1]
+            xs.append(_inputs(x, y, self.with_edges))
+            ys.append(y.astype(np.int64))
+        return torch.from_numpy(np.stack(xs)), torch.from_numpy(np.stack(ys))
+
+
+class BoxFrames(TorchDataset):
+    """Whole cloth boxes of frames (validation / evaluation), one frame per item. Returns the
+    input, the training label map and the exact (scoring) label map."""
+
+    def __init__(self, frames: Frames, pp: Preprocess, with_edges: bool):
+        self.fr, self.pp, self.with_edges = frames, pp, with_edges
+
+    def __len__(self):
+        return len(self.fr)
+
+    def __getitem__(self, f):
+        x = self.fr.x[f].astype(np.float32)
+        box = cloth_box(x, self.pp)
+        xc, yc = crop(x, box, self.pp.background), crop(self.fr.labels[f], box, 0)
+        ec = crop(self.fr.exact[f], box, 0)
+        return (torch.from_numpy(_inputs(xc, yc, self.with_edges)),
+                torch.from_numpy(yc.astype(np.int64)), torch.from_numpy(ec.astype(np.int64)))
+
+
+class EdgeDataModule(pl.LightningDataModule):
+    """mode = "patches" (local detector) or "crops" (global FCN, own model)."""
+
+    def __init__(self, *, dataset_dir: str, mode: str, preprocess: dict, seed: int = 0,
+                 val_fraction: float = 0.2, max_configurations: int | None = None,
+                 max_views: int | None = None, patch: int = 50, crop: int = 160, batch_size: int = 64,
+                 train_batches: int = 200, val_patches: int = 8192, val_frames: int = 16,
+                 with_edges: bool = False, num_workers: int = 0, progress: bool = True):
+        super().__init__()
+        if mode not in ("patches", "crops"):
+            raise ValueError(f"datamodule mode must be 'patches' or 'crops', got {mode!r}")
+        self.dataset_dir, self.mode, self.pp = Path(dataset_dir), mode, Preprocess.from_dict(preprocess)
+        self.kw = dict(seed=seed, val_fraction=val_fraction, max_configurations=max_configurations,
+                       max_views=max_views, patch=patch, crop=crop, batch_size=batch_size,
+                       train_batches=train_batches, val_patches=val_patches, val_frames=val_frames,
+                       with_edges=with_edges, num_workers=num_workers)
+        self.progress = progress
+        self.train_frames = self.val_frames = None
+
+    def setup(self, stage=None):
+        if self.train_frames is not None:
+            return
+        k = self.kw
+        frames = load_frames(self.dataset_dir, self.pp, k["max_configurations"], k["max_views"], self.progress)
+        self.train_frames, self.val_frames = split_by_configuration(frames, k["val_fraction"], k["seed"])
+        self.epsilon = edge_epsilon(self.train_frames.labels)
+        lab = self.train_frames.labels
+        n_p, n_n = int((lab == PHYSICAL).sum()), int((lab == NONPHYSICAL).sum())
+        self.class_fractions = (n_n / (n_p + n_n), n_p / (n_p + n_n))   # (non-physical, physical)
+        log.info("train %d frames / val %d frames (by configuration); epsilon = %.4f; physical share %.3f",
+                 len(self.train_frames), len(self.val_frames), self.epsilon, self.class_fractions[1])
+        vsel = np.linspace(0, len(self.val_frames) - 1, min(k["val_frames"], len(self.val_frames))).round().astype(int)
+        self.val_box_frames = self.val_frames.subset(np.unique(vsel))
+        if self.mode == "patches":
+            self.train_ds = PatchBatches(self.train_frames, self.pp, k["patch"], k["batch_size"],
+                                         k["train_batches"], k["seed"])
+            self.val_ds = FixedPatches(self.val_frames, self.pp, k["patch"], k["val_patches"], 512, k["seed"])
+        else:
+            self.train_ds = CropBatches(self.train_frames, self.pp, k["crop"], k["batch_size"],
+                                        k["train_batches"], k["seed"], k["with_edges"])
+            self.val_ds = BoxFrames(self.val_box_frames, self.pp, k["with_edges"])
+
+    def set_epoch(self, epoch: int):
+        self.train_ds.epoch = epoch
+
+    def train_dataloader(self):
+        return DataLoader(self.train_ds, batch_size=None, shuffle=False, num_workers=self.kw["num_workers"],
+                          persistent_workers=False)
+
+    def val_dataloader(self):
+        if self.mode == "patches":
+            return DataLoader(self.val_ds, batch_size=None)
+        return DataLoader(self.val_ds, batch_size=1)

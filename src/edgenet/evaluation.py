@@ -1,0 +1,219 @@
+"""Scoring edge classifiers on whole frames (seed 003 Table 3): the percentage of correctly
+classified edge pixels, per-class precision / recall / F1, and accuracy against beta."""
+from __future__ import annotations
+
+import numpy as np
+from tqdm import tqdm
+
+from .frames import PHYSICAL, Frames
+from .pipeline import fuse
+
+
+def counts(pred_physical: np.ndarray, truth: np.ndarray) -> dict:
+    """truth: class ids (1 physical, 2 non-physical) at the same pixels."""
+    t = truth == PHYSICAL
+    p = np.asarray(pred_physical, bool)
+    return {"tp": int((p & t).sum()), "fp": int((p & ~t).sum()), "fn": int((~p & t).sum()),
+            "tn": int((~p & ~t).sum())}
+
+
+def add(a: dict, b: dict) -> dict:
+    return {k: a.get(k, 0) + b[k] for k in b}
+
+
+def summary(c: dict) -> dict:
+    n = c["tp"] + c["fp"] + c["fn"] + c["tn"]
+    div = lambda a, b: float(a / b) if b else float("nan")
+    out = {"pixels": n, "accuracy": div(c["tp"] + c["tn"], n)}
+    for name, tp, fp, fn in (("physical", c["tp"], c["fp"], c["fn"]), ("nonphysical", c["tn"], c["fn"], c["fp"])):
+        pr, rc = div(tp, tp + fp), div(tp, tp + fn)
+        out[f"{name}_precision"], out[f"{name}_recall"] = pr, rc
+        out[f"{name}_f1"] = div(2 * pr * rc, pr + rc) if pr == pr and rc == rc else float("nan")
+    return out
+
+
+def frame_probabilities(pipeline, frames: Frames, methods, progress=True, desc="frames"):
+    """Per frame: (truth at V_d from labels_exact, truth from painted labels, {method: P})."""
+    out = []
+    for i in tqdm(range(len(frames)), desc=desc, disable=not progress, leave=False):
+        depth = frames.depth_mm[i].astype(np.float32) / 1000.0
+        vd, p = pipeline.probabilities(depth, float(frames.z_ee[i]), methods)
+        r, c = np.nonzero(vd)
+        ex, lab = frames.exact[i][r, c], frames.labels[i][r, c]
+        if ((ex == 0) | (lab == 0)).any():
+            raise RuntimeError("V_d recomputed at inference differs from the dataset's: preprocessing "
+                               "(gamma, Canny) must match the world's labels config")
+        out.append((ex, lab, p))
+    return out
+
+
+def score_methods(per_frame, threshold: float, beta: float | None = None, truth: str = "exact") -> dict:
+    res = {}
+    for ex, lab, p in per_frame:
+        t = ex if truth == "exact" else lab
+        probs = dict(p)
+        if beta is not None and "local" in p and "global" in p:
+            probs["fused"] = fuse(p["local"], p["global"], beta)
+        for m, pm in probs.items():
+            res[m] = add(res.get(m, {}), counts(pm > threshold, t))
+    return {m: summary(c) for m, c in res.items()}
+
+
+def beta_curve(per_frame, betas, threshold: float, truth: str = "labels") -> np.ndarray:
+    acc = []
+    for b in betas:
+        c = {}
+        for ex, lab, p in per_frame:
+            c = add(c, counts(fuse(p["local"], p["global"], b) > threshold, lab if truth == "labels" else ex))
+        acc.append(summary(c)["accuracy"])
+    return np.asarray(acc)
+
+
+# --- the recipe behind `python evaluate.py` (perception tables) -------------------------------
+
+def dataset_seeds(root) -> set[int]:
+    """Configuration seeds of a dataset, read from each file's metadata only."""
+    import json
+    from pathlib import Path
+
+    seeds = set()
+    for p in sorted(Path(root).glob("cfg_*.npz")):
+        with np.load(p, allow_pickle=False) as z:
+            seeds.add(int(json.loads(z["meta"].tobytes().decode())["seed"]))
+    return seeds
+
+
+def ensure_test_dataset(cfg, cloth_key: str):
+    import json
+    from pathlib import Path
+
+    from omegaconf import OmegaConf
+
+    out = Path(str(cfg.test_dir).replace("{cloth}", cloth_key))
+    m = out / "manifest.json"
+    if m.exists() and json.loads(m.read_text()).get("complete"):
+        return out
+    from clothsim.generate import generate
+
+    c = OmegaConf.to_container(cfg, resolve=True)
+    gcfg = {"world": c["world"], "camera": c["camera"], "data": c["data"], "cloth": c["cloths"][cloth_key],
+            "seed": int(cfg.test_seed), "workers": int(cfg.generate.workers),
+            "max_retries": int(cfg.generate.max_retries)}
+    generate(gcfg, out)
+    return out
+
+
+def _fmt(v):
+    return "  -  " if v is None or v != v else f"{100 * v:5.1f}"
+
+
+def run_perception(cfg) -> dict:
+    import json
+    import logging
+    from pathlib import Path
+
+    from .frames import load_frames, split_by_configuration
+    from .runtime import OnnxPerception
+    from .viz import edge_panel, save_png
+
+    log = logging.getLogger("evaluate")
+    paths = {k: Path(v) for k, v in cfg.models.items() if v}
+    missing = [f"{k}: {p}" for k, p in paths.items() if not p.is_file()]
+    if missing:
+        raise FileNotFoundError("missing ONNX models (train them with train.py, or point models.<name> at "
+                                "an export): " + ", ".join(missing))
+    pipe = OnnxPerception(local=paths.get("local"), global_=paths.get("global"), own=paths.get("own"),
+                          beta=cfg.beta, threshold=cfg.threshold, threads=cfg.threads)
+    methods = tuple(m for m in ("local", "global", "own") if m in pipe.available)
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    train_seeds = dataset_seeds(cfg.validation.dataset_dir) if Path(cfg.validation.dataset_dir).is_dir() else set()
+
+    # beta on the training towel's validation configurations only
+    betas = list(cfg.validation.betas)
+    beta_val, curve = None, None
+    if {"local", "global"} <= set(methods) and Path(cfg.validation.dataset_dir).is_dir():
+        fr = load_frames(cfg.validation.dataset_dir, pipe.pp)
+        _, val = split_by_configuration(fr, cfg.validation.val_fraction, cfg.validation.seed)
+        del fr
+        sel = np.unique(np.linspace(0, len(val) - 1, min(int(cfg.validation.frames), len(val))).round().astype(int))
+        vpf = frame_probabilities(pipe, val.subset(sel), ("local", "global"), desc="validation frames")
+        curve = beta_curve(vpf, betas, cfg.threshold, truth="labels")
+        beta_val = float(betas[int(np.argmax(curve))])
+        log.info("accuracy vs beta on %d validation frames: %s; best beta %.2f", len(sel),
+                 dict(zip(betas, np.round(curve, 4).tolist())), beta_val)
+        _plot_beta(out / "accuracy_vs_beta.png", betas, curve, cfg.beta, beta_val)
+
+    results, rows = {}, []
+    for key in cfg.cloths:
+        root = ensure_test_dataset(cfg, key)
+        seeds = dataset_seeds(root)
+        overlap = seeds & train_seeds
+        if overlap:
+            raise RuntimeError(f"test frames of cloth {key} share configuration seeds with the training data: {sorted(overlap)}")
+        fr = load_frames(root, pipe.pp)
+        pf = frame_probabilities(pipe, fr, methods, desc=f"cloth {key}")
+        res = score_methods(pf, cfg.threshold, beta=cfg.beta)
+        if beta_val is not None:
+            res["fused_beta_val"] = score_methods(pf, cfg.threshold, beta=beta_val)["fused"]
+        res["_frames"] = len(fr)
+        res["_painted_labels"] = score_methods(pf, cfg.threshold, beta=cfg.beta, truth="labels")
+        results[key] = res
+        for k in range(min(2, len(fr))):
+            x = fr.x[k].astype(np.float32)
+            vd = fr.exact[k] > 0
+            r, c = np.nonzero(vd)
+            for m in [m for m in ("own", "fused") if m in res]:
+                p = np.full(vd.shape, np.nan, np.float32)
+                p[r, c] = pf[k][2][m] if m in pf[k][2] else fuse(pf[k][2]["local"], pf[k][2]["global"], cfg.beta)
+                save_png(out / f"edges_{key}_{k}_{m}.png", edge_panel(x, vd, p, fr.exact[k], pipe.pp, cfg.threshold))
+    paper = cfg.paper_table3
+    names = [m for m in ("local", "global", "fused", "fused_beta_val", "own") if any(m in r for r in results.values())]
+    header = "cloth frames | " + " | ".join(f"{n:>14}" for n in names) + " | paper local | paper local+global"
+    lines = ["% correctly classified edge pixels (labels_exact), "
+             f"beta = {cfg.beta}" + (f", beta_val = {beta_val}" if beta_val is not None else ""), header]
+    for key, res in results.items():
+        lines.append(f"{key:>5} {res['_frames']:6d} | " + " | ".join(f"{_fmt(res[n]['accuracy']) if n in res else '  -  ':>14}" for n in names)
+                     + f" | {paper.local.get(key)!s:>11} | {paper.fused.get(key)!s:>18}")
+        for n in names:
+            if n in res:
+                s = res[n]
+                rows.append({"cloth": key, "method": n, "frames": res["_frames"], **s})
+    lines.append("")
+    lines.append("per class (P / R / F1, %):")
+    for r in rows:
+        lines.append(f"  {r['cloth']} {r['method']:>14}: physical {_fmt(r['physical_precision'])}/{_fmt(r['physical_recall'])}/"
+                     f"{_fmt(r['physical_f1'])}  non-physical {_fmt(r['nonphysical_precision'])}/"
+                     f"{_fmt(r['nonphysical_recall'])}/{_fmt(r['nonphysical_f1'])}  ({r['pixels']} px)")
+    text = "\n".join(lines)
+    print(text)
+    (out / "table3.txt").write_text(text + "\n")
+    import csv
+
+    with open(out / "table3.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    summary_json = {"beta": cfg.beta, "beta_val": beta_val, "betas": betas,
+                    "val_accuracy_vs_beta": None if curve is None else curve.tolist(), "results": results,
+                    "models": {k: str(p) for k, p in paths.items()}}
+    (out / "table3.json").write_text(json.dumps(summary_json, indent=2))
+    return summary_json
+
+
+def _plot_beta(path, betas, curve, beta_paper, beta_val):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(4.5, 3.2), dpi=120)
+    ax.plot(betas, 100 * np.asarray(curve), "o-")
+    ax.axvline(beta_paper, color="grey", ls="--", label=f"paper beta = {beta_paper}")
+    ax.axvline(beta_val, color="C1", ls=":", label=f"best on validation = {beta_val}")
+    ax.set_xlabel("beta (Eq. 5)")
+    ax.set_ylabel("edge pixel accuracy (%)")
+    ax.set_title("fused accuracy vs beta (training towel, validation)", fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

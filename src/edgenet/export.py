@@ -1,0 +1,82 @@
+"""Export trained networks to ONNX for the controller. Each graph outputs P(physical) directly
+(softmax / Eq. 5's normalised global score inside the graph) and carries its preprocessing in
+the model's metadata, so edgenet.runtime needs neither torch nor this training code."""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import torch
+from torch import nn
+
+from .perception import global_physical
+
+FORMAT = "edgenet-onnx/1"
+
+
+class _LocalProb(nn.Module):
+    def __init__(self, net):
+        super().__init__()
+        self.net = net
+
+    def forward(self, patches):
+        return torch.softmax(self.net(patches), 1)[:, 1]
+
+
+class _GlobalProb(nn.Module):
+    def __init__(self, net):
+        super().__init__()
+        self.net = net
+
+    def forward(self, x):
+        return global_physical(self.net(x))
+
+
+class _OwnProb(_GlobalProb):
+    def forward(self, x):
+        return torch.softmax(self.net(x), 1)[:, 1]
+
+
+def export_module(module, path, opset: int = 17) -> Path:
+    """Write module (an edgenet LightningModule, eval mode) to path atomically; check the graph."""
+    import onnx
+
+    kind = module.kind
+    net = module.net.eval()
+    if kind == "local_patch":
+        wrap, dummy, names = _LocalProb(net), torch.zeros(4, 1, net.patch, net.patch), {"patches": {0: "n"}, "prob": {0: "n"}}
+        inp = "patches"
+    else:
+        ch = 1 if kind == "global_fcn" else 2
+        wrap = _GlobalProb(net) if kind == "global_fcn" else _OwnProb(net)
+        dummy = torch.zeros(1, ch, 2 * net.multiple, 3 * net.multiple)
+        names = {"x": {2: "h", 3: "w"}, "prob": {1: "h", 2: "w"}}
+        inp = "x"
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    os.close(fd)
+    try:
+        torch.onnx.export(wrap.eval(), (dummy,), tmp, input_names=[inp], output_names=["prob"],
+                          dynamic_axes=names, opset_version=opset, dynamo=False)
+        m = onnx.load(tmp)
+        meta = {"format": FORMAT, "kind": kind, "preprocess": json.dumps(module.pp.to_dict()),
+                "patch": str(getattr(net, "patch", 0)), "multiple": str(getattr(net, "multiple", 1))}
+        for k, v in meta.items():
+            p = m.metadata_props.add()
+            p.key, p.value = k, v
+        onnx.checker.check_model(m, full_check=True)
+        onnx.save(m, tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+def export_checkpoint(ckpt, path) -> Path:
+    from .lit import load_checkpoint
+
+    return export_module(load_checkpoint(ckpt), path)

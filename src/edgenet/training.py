@@ -1,0 +1,67 @@
+"""The training recipe behind train.py: make the dataset if it is missing (clothsim's public
+API), instantiate datamodule / model / callbacks / loggers / trainer from the config, fit (or
+resume), export the best checkpoint to ONNX, and return the validation metric for sweepers."""
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+import hydra
+import lightning.pytorch as pl
+from omegaconf import DictConfig, OmegaConf
+
+log = logging.getLogger(__name__)
+
+
+def ensure_dataset(cfg: DictConfig) -> Path:
+    out = Path(cfg.dataset_dir)
+    m = out / "manifest.json"
+    if m.exists() and json.loads(m.read_text()).get("complete"):
+        return out
+    from clothsim.generate import generate
+
+    gen = OmegaConf.to_container(cfg, resolve=True)
+    gcfg = {k: gen[k] for k in ("world", "cloth", "camera", "data")}
+    gcfg.update(seed=int(cfg.data_seed), workers=int(cfg.generate.workers),
+                max_retries=int(cfg.generate.max_retries))
+    log.info("dataset %s is missing or incomplete: generating it (%s configurations x %s views)",
+             out, cfg.data.configurations, cfg.data.views)
+    generate(gcfg, out)
+    return out
+
+
+def _instantiate_all(node) -> list:
+    return [hydra.utils.instantiate(v) for v in (node or {}).values() if v and "_target_" in v]
+
+
+def run(cfg: DictConfig) -> float | None:
+    if cfg.get("threads"):
+        import torch
+
+        torch.set_num_threads(int(cfg.threads))
+    pl.seed_everything(int(cfg.seed), workers=True)
+    ensure_dataset(cfg)
+    dm = hydra.utils.instantiate(cfg.datamodule)
+    model = hydra.utils.instantiate(cfg.model)
+    callbacks = _instantiate_all(cfg.get("callbacks"))
+    loggers = _instantiate_all(cfg.get("logger"))
+    trainer: pl.Trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
+    out = Path(cfg.paths.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+    trainer.fit(model, datamodule=dm, ckpt_path=cfg.get("ckpt_path"), weights_only=True)
+    metric = trainer.callback_metrics.get(cfg.optimized_metric)
+    best = None
+    for cb in callbacks:
+        if isinstance(cb, pl.callbacks.ModelCheckpoint) and cb.best_model_path:
+            best = cb.best_model_path
+            log.info("best checkpoint %s (%s = %s)", best, cb.monitor, cb.best_model_score)
+            if cb.best_model_score is not None:
+                metric = cb.best_model_score
+    if cfg.export_onnx and best and not cfg.trainer.get("fast_dev_run"):
+        from .export import export_checkpoint
+
+        onnx_path = export_checkpoint(best, out / "model.onnx")
+        log.info("exported %s", onnx_path)
+    return None if metric is None else float(metric)

@@ -1,0 +1,258 @@
+"""Edge classifiers: architecture facts from seed 003, losses, fusion, preprocessing errors,
+training through the real Hydra config, checkpoints, ONNX export and the torch-free runtime."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from edgenet import losses
+from edgenet.models import DenseLocal, global_fcn, local_patch, edge_unet
+from edgenet.pipeline import fuse, z_ee_from
+from edgenet.preprocess import Preprocess, edges, normalise, pad_for_patches, patches
+from tests.conftest import TINY
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset(tmp_path_factory):
+    from omegaconf import OmegaConf
+
+    from clothsim.configs import compose
+    from clothsim.generate import generate
+
+    out = tmp_path_factory.mktemp("edges") / "tiny"
+    cfg = OmegaConf.to_container(compose("generate", TINY + ["data.views=3", "data.configurations=3"]), resolve=True)
+    generate(cfg, out, progress=False)
+    return out
+
+
+def _train_cfg(dataset, tmp, *extra):
+    from clothsim.configs import compose
+    from omegaconf import open_dict
+
+    cfg = compose("train", [f"dataset_dir={dataset}", "datamodule.progress=false", *extra])
+    with open_dict(cfg):
+        cfg.paths.output_dir = str(tmp)
+    return cfg
+
+
+# --- architecture -------------------------------------------------------------------------------
+
+def test_local_detector_is_seed003_fig9():
+    net = local_patch()
+    assert net.flat == 2048 and net.fc.out_features == 500 and net.out.out_features == 2
+    convs = [m for m in net.features if isinstance(m, torch.nn.Conv2d)]
+    assert [c.out_channels for c in convs] == [32, 64, 128]
+    assert all(c.kernel_size == (3, 3) and c.stride == (1, 1) and c.padding == (0, 0) for c in convs)
+    assert net(torch.zeros(3, 1, 50, 50)).shape == (3, 2)
+    with pytest.raises(ValueError, match="50x50"):
+        net(torch.zeros(1, 1, 40, 40))
+
+
+def test_dense_local_equals_batched_patches():
+    torch.manual_seed(0)
+    net = local_patch().eval()
+    for bn in net.features:
+        if isinstance(bn, torch.nn.BatchNorm2d):      # non-trivial running statistics
+            bn.running_mean.uniform_(-0.5, 0.5)
+            bn.running_var.uniform_(0.5, 2.0)
+    x = np.random.default_rng(0).normal(size=(37, 41)).astype(np.float32)
+    xp = pad_for_patches(x, 50, 1.0)
+    rows, cols = np.meshgrid(np.arange(37), np.arange(41), indexing="ij")
+    rows, cols = rows.ravel(), cols.ravel()
+    with torch.no_grad():
+        dense = torch.softmax(DenseLocal(net)(torch.from_numpy(xp)[None, None]), 1)[0, 1].numpy()
+        batched = torch.softmax(net(torch.from_numpy(patches(xp, rows, cols, 50)[:, None].copy())), 1)[:, 1].numpy()
+    assert dense.shape == (37, 41)
+    np.testing.assert_allclose(dense[rows, cols], batched, atol=1e-4)
+
+
+def test_global_fcn_has_nine_side_outputs_of_three_labels():
+    net = global_fcn().eval()
+    out, sides = net(torch.zeros(1, 1, 64, 96), side_outputs=True)
+    assert out.shape == (1, 3, 64, 96) and len(sides) == 9
+    assert all(s.shape == (1, 3, 64, 96) for s in sides)
+    with pytest.raises(ValueError, match="multiples of 16"):
+        net(torch.zeros(1, 1, 50, 64))
+
+
+def test_own_model_shapes():
+    net = edge_unet().eval()
+    assert net(torch.zeros(1, 2, 64, 96)).shape == (1, 2, 64, 96)
+
+
+# --- losses and fusion --------------------------------------------------------------------------
+
+def test_multilabel_loss_is_eq2():
+    torch.manual_seed(1)
+    logits = torch.randn(1, 3, 2, 3)
+    target = torch.tensor([[[0, 1, 2], [0, 0, 1]]])
+    eps = 0.9
+    y = torch.nn.functional.one_hot(target, 3).permute(0, 3, 1, 2).float()
+    s = torch.sigmoid(logits)
+    manual = (-(eps * y * torch.log(s)) - (1 - eps) * (1 - y) * torch.log(1 - s)).sum() / 6
+    assert torch.allclose(losses.multilabel_loss(logits, target, eps), manual, atol=1e-6)
+    sides = [torch.randn(1, 3, 2, 3) for _ in range(9)]
+    tot0 = losses.total_loss(logits, sides, target, eps, 0.0)
+    tot1 = losses.total_loss(logits, sides, target, eps, 1.0)
+    assert torch.allclose(tot0, manual, atol=1e-6)
+    assert torch.allclose(tot1 - tot0, sum(losses.multilabel_loss(s, target, eps) for s in sides), atol=1e-5)
+
+
+def test_bce_is_eq1():
+    logits = torch.tensor([[0.2, 1.0], [2.0, -1.0]])
+    y = torch.tensor([1, 0])
+    p = torch.softmax(logits, 1)[:, 1]
+    manual = -(y * torch.log(p) + (1 - y) * torch.log(1 - p)).mean()
+    assert torch.allclose(losses.bce_loss(logits, y), manual, atol=1e-6)
+
+
+def test_fusion_is_eq5():
+    pl, pg = np.array([0.9, 0.2, 0.5]), np.array([0.1, 0.8, 0.7])
+    np.testing.assert_allclose(fuse(pl, pg, 0.6), 0.6 * pl + 0.4 * pg)
+    with pytest.raises(ValueError, match="beta"):
+        fuse(pl, pg, 1.5)
+
+
+# --- preprocessing and bad input ------------------------------------------------------------------
+
+def _frame():
+    d = np.zeros((60, 80), np.float32)
+    d[10:50, 20:60] = 0.8
+    d[20:30, 30:40] = 0.78
+    return d
+
+
+def test_bad_frames_get_clear_errors():
+    pp = Preprocess()
+    d = _frame()
+    with pytest.raises(ValueError, match="NaN or inf"):
+        edges(np.where(d > 0, np.nan, 0).astype(np.float32), 0.8, pp)
+    with pytest.raises(ValueError, match="NaN or inf"):
+        normalise(np.full((4, 4), np.inf, np.float32), 0.8, pp)
+    with pytest.raises(ValueError, match="2D"):
+        edges(d[None], 0.8, pp)
+    with pytest.raises(TypeError, match="float metres"):
+        edges((d * 1000).astype(np.uint16), 0.8, pp)
+    with pytest.raises(ValueError, match="z_ee"):
+        edges(d, float("nan"), pp)
+    from edgenet.preprocess import cloth_box
+    with pytest.raises(ValueError, match="empty cloth"):
+        cloth_box(normalise(np.zeros((60, 80), np.float32), 0.8, pp), pp)
+    with pytest.raises(KeyError, match="unknown preprocess keys"):
+        Preprocess.from_dict({"gama": 0.3})
+    with pytest.raises(ValueError, match="4x4"):
+        z_ee_from(np.eye(3), [0, 0, 1])
+
+
+def test_edge_set_at_inference_equals_the_datasets(tiny_dataset):
+    from clothsim.dataset import Dataset
+    from edgenet.frames import load_frames
+
+    fr = load_frames(tiny_dataset, Preprocess(), progress=False)
+    for i in range(len(fr)):
+        vd = edges(fr.depth_mm[i].astype(np.float32) / 1000, float(fr.z_ee[i]), Preprocess())
+        np.testing.assert_array_equal(vd, fr.labels[i] > 0)
+    assert len(Dataset(tiny_dataset)) == 3
+
+
+# --- training through the real config ---------------------------------------------------------------
+
+@pytest.mark.parametrize("model", ["local_patch", "global_fcn", "edge_unet"])
+def test_train_fast_dev_run(model, tiny_dataset, tmp_path):
+    from edgenet.training import run
+
+    run(_train_cfg(tiny_dataset, tmp_path, f"model={model}", "debug=fast", "logger=[]"))
+
+
+def test_unknown_config_key_is_an_error(tiny_dataset, tmp_path):
+    from hydra.errors import ConfigCompositionException
+
+    from edgenet.training import run
+
+    with pytest.raises(ConfigCompositionException):
+        _train_cfg(tiny_dataset, tmp_path, "model.net.bogus=1")
+    with pytest.raises(Exception, match="bogus"):
+        run(_train_cfg(tiny_dataset, tmp_path, "+model.net.bogus=1", "debug=fast", "logger=[]"))
+
+
+def _short(*extra):
+    return ["trainer.max_epochs=1", "datamodule.train_batches=2", "datamodule.batch_size=4",
+            "datamodule.val_frames=1", "datamodule.val_patches=64", "model.panels=1",
+            "callbacks.progress.refresh_rate=0", *extra]
+
+
+def test_checkpoints_resume_export_and_runtime_in_a_fresh_process(tiny_dataset, tmp_path):
+    from edgenet.lit import load_checkpoint
+    from edgenet.perception import Perception
+    from edgenet.training import run
+
+    exports = {}
+    for model in ("local_patch", "global_fcn", "edge_unet"):
+        out = tmp_path / model
+        metric = run(_train_cfg(tiny_dataset, out, f"model={model}", *_short()))
+        assert 0.0 <= metric <= 1.0
+        ck = out / "checkpoints"
+        best = next(ck.glob("best-*.ckpt"))
+        assert (ck / "last.ckpt").is_file() and (out / "model.onnx").is_file()
+        assert (out / "tensorboard").is_dir() and (out / "csv" / "metrics.csv").is_file()
+        ckd = torch.load(best, weights_only=True)     # plain containers only
+        assert ckd["hyper_parameters"]["net"]["name"] == model
+        exports[model] = (load_checkpoint(best), out / "model.onnx")
+    # resume from last.ckpt for one more epoch, into a new run directory
+    last = tmp_path / "edge_unet" / "checkpoints" / "last.ckpt"
+    before = torch.load(last, weights_only=True)
+    out = tmp_path / "edge_unet_resumed"
+    run(_train_cfg(tiny_dataset, out, "model=edge_unet", *_short("trainer.max_epochs=2", f"ckpt_path={last}")))
+    after = torch.load(out / "checkpoints" / "last.ckpt", weights_only=True)
+    assert after["epoch"] == before["epoch"] + 1 and after["global_step"] == 2 * before["global_step"]
+
+    per = Perception(exports["edge_unet"][0].pp, local=exports["local_patch"][0].net,
+                     global_=exports["global_fcn"][0].net, own=exports["edge_unet"][0].net)
+    c = np.load(next(Path(tiny_dataset).glob("cfg_*.npz")))
+    depth = c["depth_mm"][0].astype(np.float32) / 1000
+    z = float(c["z_ee"][0])
+    _, ref = per.probabilities(depth, z)
+    np.save(tmp_path / "depth.npy", depth)
+    script = f"""
+import sys, json, numpy as np
+sys.modules['torch'] = None          # the runtime must not need torch
+from edgenet.runtime import OnnxPerception
+p = OnnxPerception(local={str(exports['local_patch'][1])!r}, global_={str(exports['global_fcn'][1])!r},
+                   own={str(exports['edge_unet'][1])!r})
+vd, probs = p.probabilities(np.load({str(tmp_path / 'depth.npy')!r}), {z!r})
+print(json.dumps({{k: v.tolist() for k, v in probs.items()}}))
+"""
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert r.returncode == 0, r.stderr
+    got = json.loads(r.stdout.strip().splitlines()[-1])
+    assert set(got) == set(ref) and len(ref["own"]) > 0
+    for k in ref:
+        np.testing.assert_allclose(np.array(got[k]), ref[k], atol=1e-4, err_msg=k)
+
+
+def test_bad_checkpoints_and_models_are_clear_errors(tmp_path):
+    from edgenet.lit import load_checkpoint
+    from edgenet.runtime import OnnxPerception
+
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        load_checkpoint(tmp_path / "nope.ckpt")
+    junk = tmp_path / "junk.ckpt"
+    junk.write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="not a readable checkpoint"):
+        load_checkpoint(junk)
+    foreign = tmp_path / "foreign.ckpt"
+    torch.save({"weights": torch.zeros(2)}, foreign)
+    with pytest.raises(ValueError, match="not an edgenet Lightning checkpoint"):
+        load_checkpoint(foreign)
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        OnnxPerception(own=tmp_path / "none.onnx")
+    bad = tmp_path / "bad.onnx"
+    bad.write_bytes(b"\x00" * 10)
+    with pytest.raises(ValueError, match="not a loadable ONNX model"):
+        OnnxPerception(own=bad)

@@ -1,0 +1,19 @@
+"""Train an edge classifier: python train.py model=local_patch|global_fcn|edge_unet [overrides].
+
+Sweeps: python train.py -m model.optimizer.lr=1e-3,1e-4   or   -m hparams_search=optuna
+"""
+import hydra
+from omegaconf import DictConfig
+
+from clothsim.configs import CONFIG_DIR
+
+
+@hydra.main(config_path=str(CONFIG_DIR), config_name="train", version_base="1.3")
+def main(cfg: DictConfig) -> float | None:
+    from edgenet.training import run
+
+    return run(cfg)
+
+
+if __name__ == "__main__":
+    main()
