@@ -6,7 +6,7 @@ export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= osmesa
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test test-fast bench corner-states clean-data
+.PHONY: setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all evaluate bench-perception plots dataset-size table3
 
 $(STAMP): pyproject.toml
 	@if ! ldconfig -p | grep -q libOSMesa; then \
@@ -37,6 +37,38 @@ bench: $(STAMP)
 
 corner-states: $(STAMP)
 	$(PY) benchmarks/corner_states.py --cloths train a b c d --n 500 --workers 2
+
+# Edge classifiers (issue 3). Each model trains within TRAIN_MINUTES of CPU (TRAIN_THREADS torch
+# threads) on data/paper_train_s0 (generated on first use, ~6 min on 2 cores), into outputs/runs/.
+TRAIN_MINUTES ?= 35
+TRAIN_THREADS ?= 2
+TRAIN = $(PY) train.py threads=$(TRAIN_THREADS) trainer.max_epochs=1000 trainer.max_time=00:00:$(TRAIN_MINUTES):00 callbacks.progress.refresh_rate=50
+
+train-local: $(STAMP)
+	$(TRAIN) model=local_patch hydra.run.dir=outputs/runs/local_patch
+
+train-global: $(STAMP)
+	$(TRAIN) model=global_fcn hydra.run.dir=outputs/runs/global_fcn
+
+train-own: $(STAMP)
+	$(TRAIN) model=edge_unet hydra.run.dir=outputs/runs/edge_unet
+
+train-all: train-local train-global train-own
+
+# Seed 003 Table 3 on cloths a-d (test frames generated on first use) + accuracy vs beta.
+evaluate: $(STAMP)
+	$(PY) evaluate.py
+
+bench-perception: $(STAMP)
+	$(PY) benchmarks/perception.py
+
+plots: $(STAMP)
+	$(PY) scripts/plot_training.py outputs/runs/local_patch outputs/runs/global_fcn outputs/runs/edge_unet --out docs/training_curves.png
+
+dataset-size: $(STAMP)
+	$(PY) scripts/dataset_size.py --model edge_unet --sizes 1 2 4 8 16 32 --minutes 4
+
+table3: train-all evaluate plots
 
 clean-data:
 	rm -rf data/demo_train

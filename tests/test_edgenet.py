@@ -218,6 +218,19 @@ def test_checkpoints_resume_export_and_runtime_in_a_fresh_process(tiny_dataset, 
     depth = c["depth_mm"][0].astype(np.float32) / 1000
     z = float(c["z_ee"][0])
     _, ref = per.probabilities(depth, z)
+    # bad input to the public predict function: each a clear error
+    with pytest.raises(ValueError, match="NaN or inf"):
+        per.predict(np.where(depth > 0, np.nan, depth).astype(np.float32), z)
+    with pytest.raises(ValueError, match="2D"):
+        per.predict(depth[None], z)
+    with pytest.raises(TypeError, match="float metres"):
+        per.predict(c["depth_mm"][0], z)
+    with pytest.raises(ValueError, match="empty cloth"):
+        per.predict(np.zeros_like(depth), z)
+    with pytest.raises(ValueError, match="unknown methods"):
+        per.probabilities(depth, z, ("magic",))
+    res = per.predict(depth, z, "fused")
+    assert res.label_map().max() <= 2 and res.physical.shape == res.prob.shape
     np.save(tmp_path / "depth.npy", depth)
     script = f"""
 import sys, json, numpy as np
@@ -256,3 +269,29 @@ def test_bad_checkpoints_and_models_are_clear_errors(tmp_path):
     bad.write_bytes(b"\x00" * 10)
     with pytest.raises(ValueError, match="not a loadable ONNX model"):
         OnnxPerception(own=bad)
+
+
+_SHORT_CLI = ["trainer.max_epochs=1", "datamodule.train_batches=2", "datamodule.val_frames=1",
+              "export_onnx=false", "callbacks.progress.refresh_rate=0", "logger=[]"]
+
+
+@pytest.mark.slow
+def test_multirun_sweep_and_optuna_search(tiny_dataset, tmp_path):
+    import yaml
+
+    env = {**__import__("os").environ, "MUJOCO_GL": "osmesa"}
+    r = subprocess.run([sys.executable, "train.py", "-m", "model.optimizer.lr=1e-3,1e-4", f"dataset_dir={tiny_dataset}",
+                        *_SHORT_CLI, f"hydra.sweep.dir={tmp_path / 'grid'}"], cwd=ROOT, capture_output=True,
+                       text=True, timeout=600, env=env)
+    assert r.returncode == 0, r.stderr[-3000:]
+    runs = sorted((tmp_path / "grid").glob("[0-9]*"))
+    assert len(runs) == 2
+    lrs = [yaml.safe_load((d / "config.yaml").read_text())["model"]["optimizer"]["lr"] for d in runs]
+    assert sorted(lrs) == [1e-4, 1e-3]
+    r = subprocess.run([sys.executable, "train.py", "-m", "hparams_search=optuna", "hydra.sweeper.n_trials=2",
+                        "hydra.sweeper.sampler.n_startup_trials=2", f"dataset_dir={tiny_dataset}", *_SHORT_CLI,
+                        f"hydra.sweep.dir={tmp_path / 'optuna'}"], cwd=ROOT, capture_output=True, text=True,
+                       timeout=600, env=env)
+    assert r.returncode == 0, r.stderr[-3000:]
+    res = yaml.safe_load((tmp_path / "optuna" / "optimization_results.yaml").read_text())
+    assert 0.0 <= res["best_value"] <= 1.0 and "model.optimizer.lr" in res["best_params"]

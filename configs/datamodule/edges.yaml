@@ -5,8 +5,9 @@ mode: crops               # set by the model config: patches (local) or crops (g
 preprocess: ${preprocess}
 seed: ${seed}
 val_fraction: 0.2         # of the training towel's configurations (never cloths a-d)
-max_configurations: null  # cap, for dataset-size studies (Fig. 12 bottom)
+max_configurations: null  # read only the first n configurations of the dataset
 max_views: null
+train_configurations: null  # dataset-size studies (Fig. 12 bottom): first n training configurations, same validation
 patch: ${oc.select:model.net.patch,50}
 crop: 160                 # training crop (global / own)
 batch_size: 8

@@ -138,7 +138,7 @@ class EdgeDataModule(pl.LightningDataModule):
 
     def __init__(self, *, dataset_dir: str, mode: str, preprocess: dict, seed: int = 0,
                  val_fraction: float = 0.2, max_configurations: int | None = None,
-                 max_views: int | None = None, patch: int = 50, crop: int = 160, batch_size: int = 64,
+                 max_views: int | None = None, train_configurations: int | None = None, patch: int = 50, crop: int = 160, batch_size: int = 64,
                  train_batches: int = 200, val_patches: int = 8192, val_frames: int = 16,
                  with_edges: bool = False, num_workers: int = 0, progress: bool = True):
         super().__init__()
@@ -146,7 +146,7 @@ class EdgeDataModule(pl.LightningDataModule):
             raise ValueError(f"datamodule mode must be 'patches' or 'crops', got {mode!r}")
         self.dataset_dir, self.mode, self.pp = Path(dataset_dir), mode, Preprocess.from_dict(preprocess)
         self.kw = dict(seed=seed, val_fraction=val_fraction, max_configurations=max_configurations,
-                       max_views=max_views, patch=patch, crop=crop, batch_size=batch_size,
+                       max_views=max_views, train_configurations=train_configurations, patch=patch, crop=crop, batch_size=batch_size,
                        train_batches=train_batches, val_patches=val_patches, val_frames=val_frames,
                        with_edges=with_edges, num_workers=num_workers)
         self.progress = progress
@@ -158,6 +158,10 @@ class EdgeDataModule(pl.LightningDataModule):
         k = self.kw
         frames = load_frames(self.dataset_dir, self.pp, k["max_configurations"], k["max_views"], self.progress)
         self.train_frames, self.val_frames = split_by_configuration(frames, k["val_fraction"], k["seed"])
+        if k["train_configurations"]:
+            # dataset-size studies: fewer training configurations, the same validation ones
+            keep = np.unique(self.train_frames.config)[: int(k["train_configurations"])]
+            self.train_frames = self.train_frames.subset(np.flatnonzero(np.isin(self.train_frames.config, keep)))
         self.epsilon = edge_epsilon(self.train_frames.labels)
         lab = self.train_frames.labels
         n_p, n_n = int((lab == PHYSICAL).sum()), int((lab == NONPHYSICAL).sum())

@@ -1,0 +1,124 @@
+"""Perception speed, measured side by side in one run on this machine.
+
+    python benchmarks/perception.py [--runs outputs/runs] [--dataset data/paper_train_s0] [--frames 10]
+
+1. One 512x424 frame, all edge pixels: the paper's fused model (local on every V_d patch + global
+   FCN) against the project's EdgeUNet, torch and onnxruntime, p50 / p90 over --frames frames.
+2. The local detector evaluated densely (dilated, edgenet.models.DenseLocal) against batched 50x50
+   patches on the same pixels: max |difference| of P(physical) and time.
+3. Training throughput: patches/s (local), crops/s (global, own) for one optimiser step.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def p(ts, q):
+    return 1000 * float(np.percentile(ts, q))
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", default=str(ROOT / "outputs/runs"))
+    ap.add_argument("--dataset", default=str(ROOT / "data/paper_train_s0"))
+    ap.add_argument("--frames", type=int, default=10)
+    ap.add_argument("--threads", type=int, default=2)
+    a = ap.parse_args()
+    torch.set_num_threads(a.threads)
+    from edgenet.frames import load_frames
+    from edgenet.lit import load_checkpoint
+    from edgenet.models import DenseLocal
+    from edgenet.perception import Perception
+    from edgenet.preprocess import cloth_box, crop, edges, pad_for_patches, patches
+    from edgenet.runtime import OnnxPerception
+
+    runs = Path(a.runs)
+    ck = {k: next((runs / k / "checkpoints").glob("best-*.ckpt")) for k in ("local_patch", "global_fcn", "edge_unet")}
+    mods = {k: load_checkpoint(v) for k, v in ck.items()}
+    pp = mods["edge_unet"].pp
+    torch_p = Perception(pp, local=mods["local_patch"].net, global_=mods["global_fcn"].net, own=mods["edge_unet"].net)
+    onnx_p = OnnxPerception(local=runs / "local_patch/model.onnx", global_=runs / "global_fcn/model.onnx",
+                            own=runs / "edge_unet/model.onnx", threads=a.threads)
+    fr = load_frames(a.dataset, pp, configurations=a.frames, views=1, progress=False)
+    frames = [(fr.depth_mm[i].astype(np.float32) / 1000, float(fr.z_ee[i])) for i in range(len(fr))]
+    n_edges = [int(edges(d, z, pp).sum()) for d, z in frames]
+    print(f"{len(frames)} frames of {frames[0][0].shape[1]}x{frames[0][0].shape[0]}, edge pixels per frame: "
+          f"median {int(np.median(n_edges))} (min {min(n_edges)}, max {max(n_edges)}); {a.threads} threads")
+
+    print("\n1. perception of one frame (all edge pixels), ms")
+    res = {}
+    for name, pipe in (("torch", torch_p), ("onnxruntime", onnx_p)):
+        for method in ("fused", "own"):
+            pipe.probabilities(*frames[0], (method,))           # warm-up
+            ts = []
+            for d, z in frames:
+                t = time.perf_counter()
+                pipe.probabilities(d, z, (method,))
+                ts.append(time.perf_counter() - t)
+            res[(name, method)] = p(ts, 50)
+            print(f"  {name:12s} {method:6s} p50 {p(ts, 50):8.1f}  p90 {p(ts, 90):8.1f}")
+    for name in ("torch", "onnxruntime"):
+        print(f"  {name}: fused / own = {res[(name, 'fused')] / res[(name, 'own')]:.1f}x")
+    print(f"  own model onnxruntime p50 {res[('onnxruntime', 'own')]:.1f} ms (target <= 50 ms)")
+
+    print("\n2. local detector: dense (dilated) vs batched patches, same pixels")
+    net = mods["local_patch"].net.eval()
+    dense = DenseLocal(net).eval()
+    d, z = frames[0]
+    from edgenet.preprocess import normalise
+    x = normalise(d, z, pp)
+    vd = edges(d, z, pp)
+    box = cloth_box(x, pp)
+    xb = crop(x, box, pp.background)
+    r, c = np.nonzero(crop(vd.astype(np.uint8), box, 0))
+    xp = pad_for_patches(xb, net.patch, pp.background)
+    with torch.no_grad():
+        t = time.perf_counter()
+        pd = torch.softmax(dense(torch.from_numpy(xp)[None, None]), 1)[0, 1].numpy()[r, c]
+        t_dense = time.perf_counter() - t
+        t = time.perf_counter()
+        pb = np.concatenate([torch.softmax(net(torch.from_numpy(np.ascontiguousarray(
+            patches(xp, r[s:s + 1024], c[s:s + 1024], net.patch)[:, None]))), 1)[:, 1].numpy()
+            for s in range(0, len(r), 1024)])
+        t_batch = time.perf_counter() - t
+    print(f"  {len(r)} edge pixels in a {xb.shape[1]}x{xb.shape[0]} box: max |dense - batched| = "
+          f"{np.abs(pd - pb).max():.2e} (target <= 1e-4)")
+    print(f"  dense over the whole box {1000 * t_dense:.0f} ms, batched patches {1000 * t_batch:.0f} ms "
+          f"(batched / dense = {t_batch / t_dense:.2f}x)")
+
+    print("\n3. training throughput (one optimiser step, forward + backward)")
+    from edgenet import losses
+    g = torch.Generator().manual_seed(0)
+    for kind, shape, unit in (("local_patch", (128, 1, 50, 50), "patches"), ("global_fcn", (8, 1, 160, 160), "crops"),
+                              ("edge_unet", (8, 2, 160, 160), "crops")):
+        m = load_checkpoint(ck[kind]).train()
+        opt = torch.optim.Adam(m.net.parameters(), 1e-4)
+        xb = torch.rand(shape, generator=g)
+        if kind == "local_patch":
+            y = torch.randint(0, 2, (shape[0],), generator=g)
+            step = lambda: losses.bce_loss(m.net(xb), y)
+        elif kind == "global_fcn":
+            y = torch.randint(0, 3, (shape[0], 160, 160), generator=g)
+            step = lambda: losses.total_loss(*m.net(xb, side_outputs=True), y, 0.99, 1.0)
+        else:
+            y = torch.randint(0, 3, (shape[0], 160, 160), generator=g)
+            step = lambda: losses.edge_ce_loss(m.net(xb), y, torch.ones(2))
+        ts = []
+        for i in range(6):
+            t = time.perf_counter()
+            opt.zero_grad()
+            step().backward()
+            opt.step()
+            ts.append(time.perf_counter() - t)
+        print(f"  {kind:12s} {shape[0] / np.median(ts[1:]):8.0f} {unit}/s (batch {shape[0]})")
+
+
+if __name__ == "__main__":
+    main()
