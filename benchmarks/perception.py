@@ -52,6 +52,15 @@ def main():
     print(f"{len(frames)} frames of {frames[0][0].shape[1]}x{frames[0][0].shape[0]}, edge pixels per frame: "
           f"median {int(np.median(n_edges))} (min {min(n_edges)}, max {max(n_edges)}); {a.threads} threads")
 
+    print("\n0. ONNX export vs the Lightning model's networks on these frames: max |P_onnx - P_torch|")
+    worst = {}
+    for d, z in frames:
+        _, pt = torch_p.probabilities(d, z)
+        _, po = onnx_p.probabilities(d, z)
+        for k in pt:
+            worst[k] = max(worst.get(k, 0.0), float(np.abs(pt[k] - po[k]).max()))
+    print("  " + ", ".join(f"{k} {v:.1e}" for k, v in worst.items()) + " (target <= 1e-4)")
+
     print("\n1. perception of one frame (all edge pixels), ms")
     res = {}
     for name, pipe in (("torch", torch_p), ("onnxruntime", onnx_p)):

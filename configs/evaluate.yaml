@@ -13,6 +13,7 @@ defaults:
 test_seed: 1000            # seed list of the evaluation frames (training data uses data_seed 0)
 test_dir: data/${data.name}_{cloth}_s${test_seed}   # {cloth} is filled per cloth
 generate: {workers: 2, max_retries: 5}
+test_configurations: null # read only the first n configurations of each test set (quick looks)
 models:                    # ONNX exports (train.py writes <run>/model.onnx)
   local: outputs/runs/local_patch/model.onnx
   global: outputs/runs/global_fcn/model.onnx

@@ -5,6 +5,7 @@ model:
   _convert_: all
   net: {name: global_fcn, widths: [16, 32, 64, 128, 128]}
   optimizer: {name: adam, lr: 1.0e-3, weight_decay: 0.0}
+  scheduler: null          # or {name: plateau, factor: 0.3, patience: 2} / {name: cosine, T_max: 20}
   preprocess: ${preprocess}
   lam: 1.0                 # Eq. 4 lambda (paper: 1)
   epsilon: null            # Eq. 2 epsilon; null = measured from the training labels

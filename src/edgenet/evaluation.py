@@ -151,7 +151,7 @@ def run_perception(cfg) -> dict:
         overlap = seeds & train_seeds
         if overlap:
             raise RuntimeError(f"test frames of cloth {key} share configuration seeds with the training data: {sorted(overlap)}")
-        fr = load_frames(root, pipe.pp)
+        fr = load_frames(root, pipe.pp, configurations=cfg.test_configurations)
         pf = frame_probabilities(pipe, fr, methods, desc=f"cloth {key}")
         res = score_methods(pf, cfg.threshold, beta=cfg.beta)
         if beta_val is not None:

@@ -22,7 +22,8 @@ OPTIMIZERS = {"adam": torch.optim.Adam, "adamw": torch.optim.AdamW, "sgd": torch
 class EdgeModule(pl.LightningModule):
     kind = ""
 
-    def __init__(self, *, net: dict, optimizer: dict, preprocess: dict, panels: int = 2, **extra):
+    def __init__(self, *, net: dict, optimizer: dict, preprocess: dict, panels: int = 2,
+                 scheduler: dict | None = None, **extra):
         super().__init__()
         self.save_hyperparameters()
         net = dict(net)
@@ -42,7 +43,17 @@ class EdgeModule(pl.LightningModule):
         name = o.pop("name", "adam")
         if name not in OPTIMIZERS:
             raise KeyError(f"model.optimizer.name must be one of {sorted(OPTIMIZERS)}, got {name!r}")
-        return OPTIMIZERS[name](self.parameters(), **o)
+        opt = OPTIMIZERS[name](self.parameters(), **o)
+        sch = dict(self.hparams.get("scheduler") or {})
+        kind = sch.pop("name", None)
+        if kind is None:
+            return opt
+        if kind == "plateau":       # for time-budgeted runs: decay when val/acc stalls
+            s = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, mode="max", **sch)
+            return {"optimizer": opt, "lr_scheduler": {"scheduler": s, "monitor": "val/acc"}}
+        if kind == "cosine":
+            return {"optimizer": opt, "lr_scheduler": torch.optim.lr_scheduler.CosineAnnealingLR(opt, **sch)}
+        raise KeyError(f"model.scheduler.name must be null, 'plateau' or 'cosine', got {kind!r}")
 
     def on_train_epoch_start(self):
         dm = getattr(self.trainer, "datamodule", None)

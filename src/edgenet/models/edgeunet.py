@@ -35,7 +35,7 @@ class EdgeUNet(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(N, 2, H, W) [normalised depth, V_d] -> (N, 2, H, W) logits (index 1 = physical)."""
         H, W = x.shape[-2:]
-        if H % self.multiple or W % self.multiple:
+        if not torch.jit.is_tracing() and (H % self.multiple or W % self.multiple):
             raise ValueError(f"input height and width must be multiples of {self.multiple}, got {H}x{W}")
         skips = [self.stem(x)]
         h = skips[0]

@@ -50,7 +50,7 @@ class GlobalFCN(nn.Module):
         """(N, 1, H, W) -> (N, 3, H, W) logits of Y_out; with side_outputs, also the list of the 9
         side-output logits at full size (for the deep-supervision loss)."""
         H, W = x.shape[-2:]
-        if H % self.multiple or W % self.multiple:
+        if not torch.jit.is_tracing() and (H % self.multiple or W % self.multiple):
             raise ValueError(f"input height and width must be multiples of {self.multiple}, got {H}x{W}")
         feats, sides = [], []
         for blk in self.enc:

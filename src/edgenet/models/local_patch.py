@@ -26,7 +26,7 @@ class LocalPatchNet(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(N, 1, patch, patch) -> (N, 2) logits (index 1 = physical)."""
-        if x.shape[-2:] != (self.patch, self.patch):
+        if not torch.jit.is_tracing() and (x.shape[-2:] != (self.patch, self.patch)):
             raise ValueError(f"patches must be {self.patch}x{self.patch}, got {tuple(x.shape[-2:])}")
         h = self.features(x).flatten(1)
         return self.out(F.relu(self.fc(h)))
