@@ -6,7 +6,7 @@ export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= osmesa
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all evaluate bench-perception plots dataset-size table3
+.PHONY: setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own evaluate bench-perception plots dataset-size table3
 
 $(STAMP): pyproject.toml
 	@if ! ldconfig -p | grep -q libOSMesa; then \
@@ -55,20 +55,34 @@ train-own: $(STAMP)
 
 train-all: train-local train-global train-own
 
+# A second stage from the best weights: lower learning rate, decayed on validation plateaus.
+FINETUNE_MINUTES ?= 20
+FINETUNE = $(PY) train.py threads=$(TRAIN_THREADS) trainer.max_epochs=1000 trainer.max_time=00:00:$(FINETUNE_MINUTES):00 callbacks.progress.refresh_rate=50 'model.scheduler={name:plateau,factor:0.3,patience:2}'
+best = $(firstword $(wildcard outputs/runs/$(1)/checkpoints/best-*.ckpt))
+
+finetune-local: $(STAMP)
+	$(FINETUNE) model=local_patch model.optimizer.lr=3e-4 init_from=$(call best,local_patch) hydra.run.dir=outputs/runs/local_patch_ft
+
+finetune-own: $(STAMP)
+	$(FINETUNE) model=edge_unet model.optimizer.lr=5e-4 init_from=$(call best,edge_unet) hydra.run.dir=outputs/runs/edge_unet_ft
+
+finetune: finetune-local finetune-own
+
 # Seed 003 Table 3 on cloths a-d (test frames generated on first use) + accuracy vs beta.
+EVAL_MODELS ?= models.local=outputs/runs/local_patch_ft/model.onnx models.own=outputs/runs/edge_unet_ft/model.onnx
 evaluate: $(STAMP)
-	$(PY) evaluate.py
+	$(PY) evaluate.py $(EVAL_MODELS)
 
 bench-perception: $(STAMP)
 	$(PY) benchmarks/perception.py
 
 plots: $(STAMP)
-	$(PY) scripts/plot_training.py outputs/runs/local_patch outputs/runs/global_fcn outputs/runs/edge_unet --out docs/training_curves.png
+	$(PY) scripts/plot_training.py outputs/runs/local_patch outputs/runs/local_patch_ft outputs/runs/global_fcn outputs/runs/edge_unet outputs/runs/edge_unet_ft --out docs/training_curves.png
 
 dataset-size: $(STAMP)
 	$(PY) scripts/dataset_size.py --model edge_unet --sizes 1 2 4 8 16 32 --minutes 4
 
-table3: train-all evaluate plots
+table3: train-all finetune evaluate plots
 
 clean-data:
 	rm -rf data/demo_train

@@ -1,6 +1,6 @@
 """Perception speed, measured side by side in one run on this machine.
 
-    python benchmarks/perception.py [--runs outputs/runs] [--dataset data/paper_train_s0] [--frames 10]
+    python benchmarks/perception.py [--local RUN] [--global RUN] [--own RUN] [--frames 10]
 
 1. One 512x424 frame, all edge pixels: the paper's fused model (local on every V_d patch + global
    FCN) against the project's EdgeUNet, torch and onnxruntime, p50 / p90 over --frames frames.
@@ -26,7 +26,9 @@ def p(ts, q):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--runs", default=str(ROOT / "outputs/runs"))
+    ap.add_argument("--local", default=str(ROOT / "outputs/runs/local_patch_ft"), help="train.py run dir")
+    ap.add_argument("--global", dest="global_", default=str(ROOT / "outputs/runs/global_fcn"))
+    ap.add_argument("--own", default=str(ROOT / "outputs/runs/edge_unet_ft"))
     ap.add_argument("--dataset", default=str(ROOT / "data/paper_train_s0"))
     ap.add_argument("--frames", type=int, default=10)
     ap.add_argument("--threads", type=int, default=2)
@@ -39,13 +41,13 @@ def main():
     from edgenet.preprocess import cloth_box, crop, edges, pad_for_patches, patches
     from edgenet.runtime import OnnxPerception
 
-    runs = Path(a.runs)
-    ck = {k: next((runs / k / "checkpoints").glob("best-*.ckpt")) for k in ("local_patch", "global_fcn", "edge_unet")}
+    dirs = {"local_patch": Path(a.local), "global_fcn": Path(a.global_), "edge_unet": Path(a.own)}
+    ck = {k: next((d / "checkpoints").glob("best-*.ckpt")) for k, d in dirs.items()}
     mods = {k: load_checkpoint(v) for k, v in ck.items()}
     pp = mods["edge_unet"].pp
     torch_p = Perception(pp, local=mods["local_patch"].net, global_=mods["global_fcn"].net, own=mods["edge_unet"].net)
-    onnx_p = OnnxPerception(local=runs / "local_patch/model.onnx", global_=runs / "global_fcn/model.onnx",
-                            own=runs / "edge_unet/model.onnx", threads=a.threads)
+    onnx_p = OnnxPerception(local=dirs["local_patch"] / "model.onnx", global_=dirs["global_fcn"] / "model.onnx",
+                            own=dirs["edge_unet"] / "model.onnx", threads=a.threads)
     fr = load_frames(a.dataset, pp, configurations=a.frames, views=1, progress=False)
     frames = [(fr.depth_mm[i].astype(np.float32) / 1000, float(fr.z_ee[i])) for i in range(len(fr))]
     n_edges = [int(edges(d, z, pp).sum()) for d, z in frames]

@@ -21,6 +21,7 @@ data_seed: 0               # the dataset's generation seed
 generate: {workers: 2, max_retries: 5}
 dataset_dir: data/${data.name}_${cloth.name}_s${data_seed}
 ckpt_path: null            # resume: ckpt_path=outputs/train/.../checkpoints/last.ckpt
+init_from: null            # fine-tune: start from this checkpoint's weights, new optimiser / budget
 export_onnx: true          # write <run>/model.onnx from the best checkpoint
 optimized_metric: val/acc  # returned to the sweeper (higher is better)
 task_name: train

@@ -212,6 +212,13 @@ def test_checkpoints_resume_export_and_runtime_in_a_fresh_process(tiny_dataset, 
     after = torch.load(out / "checkpoints" / "last.ckpt", weights_only=True)
     assert after["epoch"] == before["epoch"] + 1 and after["global_step"] == 2 * before["global_step"]
 
+    # fine-tune from weights (fresh optimiser); a checkpoint of another model kind is refused
+    best_own = next((tmp_path / "edge_unet" / "checkpoints").glob("best-*.ckpt"))
+    run(_train_cfg(tiny_dataset, tmp_path / "ft", "model=edge_unet", *_short(f"init_from={best_own}")))
+    best_local = next((tmp_path / "local_patch" / "checkpoints").glob("best-*.ckpt"))
+    with pytest.raises(ValueError, match="local_patch model, not edge_unet"):
+        run(_train_cfg(tiny_dataset, tmp_path / "ft2", "model=edge_unet", *_short(f"init_from={best_local}")))
+
     per = Perception(exports["edge_unet"][0].pp, local=exports["local_patch"][0].net,
                      global_=exports["global_fcn"][0].net, own=exports["edge_unet"][0].net)
     c = np.load(next(Path(tiny_dataset).glob("cfg_*.npz")))

@@ -44,6 +44,17 @@ def run(cfg: DictConfig) -> float | None:
     ensure_dataset(cfg)
     dm = hydra.utils.instantiate(cfg.datamodule)
     model = hydra.utils.instantiate(cfg.model)
+    if cfg.get("init_from"):
+        # fine-tuning: start from a checkpoint's weights (and measured buffers) with a fresh
+        # optimiser, schedule and budget; ckpt_path instead resumes the very same run
+        from .lit import load_checkpoint
+
+        src = load_checkpoint(cfg.init_from)
+        if src.kind != model.kind:
+            raise ValueError(f"init_from={cfg.init_from} holds a {src.kind} model, not {model.kind}")
+        model.load_state_dict(src.state_dict())
+        model._initialised_from = str(cfg.init_from)
+        log.info("initialised %s from %s", model.kind, cfg.init_from)
     callbacks = _instantiate_all(cfg.get("callbacks"))
     loggers = _instantiate_all(cfg.get("logger"))
     trainer: pl.Trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
