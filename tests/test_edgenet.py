@@ -302,3 +302,37 @@ def test_multirun_sweep_and_optuna_search(tiny_dataset, tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     res = yaml.safe_load((tmp_path / "optuna" / "optimization_results.yaml").read_text())
     assert 0.0 <= res["best_value"] <= 1.0 and "model.optimizer.lr" in res["best_params"]
+
+
+def test_scale_augmentation_relabels_canny_edges_of_the_resized_crop(tiny_dataset):
+    import cv2
+
+    from edgenet.datamodule import CropBatches, PatchBatches, relabel_edges
+    from edgenet.frames import load_frames
+
+    pp = Preprocess()
+    fr = load_frames(tiny_dataset, pp, progress=False)
+    x, lab = fr.x[0].astype(np.float32), fr.labels[0]
+    # at scale 1 the relabelling gives back the dataset's own labels
+    np.testing.assert_array_equal(relabel_edges(x, lab, pp, 2.0), lab)
+    # zoomed: labels lie exactly on Canny edges of the zoomed input
+    big = cv2.resize(x, None, fx=1.5, fy=1.5, interpolation=cv2.INTER_NEAREST)
+    lb = relabel_edges(big, cv2.resize(lab, None, fx=1.5, fy=1.5, interpolation=cv2.INTER_NEAREST), pp, 2.0)
+    z = float(fr.z_ee[0])
+    vd_big = edges(np.where(big == pp.background, 0, big * pp.gamma + z).astype(np.float32), z, pp)
+    assert (lb > 0).sum() > 0.9 * vd_big.sum() and not ((lb > 0) & ~vd_big).any()
+    xs, ys = CropBatches(fr, pp, 64, 3, 1, 0, True, scale=(0.6, 1.25))[0]
+    assert xs.shape == (3, 2, 64, 64) and ys.shape == (3, 64, 64)
+    np.testing.assert_array_equal(xs[:, 1].numpy() > 0, ys.numpy() > 0)
+    p0, y0 = PatchBatches(fr, pp, 50, 8, 1, 0)[0]
+    p1, y1 = PatchBatches(fr, pp, 50, 8, 1, 0, scale=(0.6, 1.25))[0]
+    assert p1.shape == p0.shape and torch.equal(y0, y1)     # same pixels, zoomed context
+
+
+def test_train_generates_a_missing_dataset(tmp_path):
+    from edgenet.training import run
+
+    ds = tmp_path / "made_by_train"
+    tiny = [o for o in TINY if not o.startswith("data.")] + ["data.configurations=2", "data.views=2"]
+    run(_train_cfg(ds, tmp_path / "run", "model=edge_unet", "debug=fast", "logger=[]", "generate.workers=1", *tiny))
+    assert json.loads((ds / "manifest.json").read_text())["complete"]

@@ -15,5 +15,6 @@ train_batches: 100        # batches per epoch
 val_patches: 8192         # local: fixed validation patches (natural class mix)
 val_frames: 16            # global / own: whole validation frames per epoch
 with_edges: false         # own model: V_d as a second input channel
+scale: null               # e.g. [0.6, 1.25]: random zoom of training crops / patches (V_d re-run)
 num_workers: 0
 progress: true

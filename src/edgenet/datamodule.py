@@ -6,6 +6,7 @@ import logging
 from pathlib import Path
 
 import lightning.pytorch as pl
+import cv2
 import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset as TorchDataset
@@ -16,14 +17,43 @@ from .preprocess import Preprocess, cloth_box, crop, pad_for_patches, patches
 log = logging.getLogger(__name__)
 
 
+def _log_uniform(rng, lo_hi):
+    lo, hi = lo_hi
+    return float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
+
+
+def _resize_nearest(a: np.ndarray, size: int) -> np.ndarray:
+    return cv2.resize(a, (size, size), interpolation=cv2.INTER_NEAREST)
+
+
+def relabel_edges(x: np.ndarray, labels: np.ndarray, pp: Preprocess, radius: float) -> np.ndarray:
+    """After resizing a crop: V_d from Canny on the resized input (as inference would compute it)
+    and each new edge pixel labelled with the class of the nearest old labelled pixel within
+    `radius` px (0 = not an edge / ignored)."""
+    u8 = np.where(x == pp.background, 0, np.clip((x + 1.0) / 2.0 * 254.0 + 1.0, 1, 255)).astype(np.uint8)
+    vd = cv2.Canny(u8, pp.canny_low, pp.canny_high, apertureSize=pp.canny_aperture) > 0
+    lab = labels > 0
+    if not lab.any() or not vd.any():
+        return np.zeros_like(labels)
+    dist, idx = cv2.distanceTransformWithLabels((~lab).astype(np.uint8), cv2.DIST_L2, 3,
+                                                labelType=cv2.DIST_LABEL_PIXEL)
+    lut = np.zeros(int(idx.max()) + 1, labels.dtype)
+    lut[idx[lab]] = labels[lab]
+    return np.where(vd & (dist <= radius), lut[idx], 0).astype(labels.dtype)
+
+
 class PatchBatches(TorchDataset):
     """Item i is a whole batch of class-balanced patches (half physical, half non-physical),
     drawn with a generator seeded by (seed, epoch, i): reproducible and worker-independent."""
 
     def __init__(self, frames: Frames, pp: Preprocess, patch: int, batch_size: int, batches: int,
-                 seed: int, balanced: bool = True):
+                 seed: int, balanced: bool = True, scale=None):
         self.pp, self.patch, self.bs, self.n, self.seed, self.balanced = pp, patch, batch_size, batches, seed, balanced
-        self.padded = np.stack([pad_for_patches(x, patch, pp.background) for x in frames.x])
+        self.scale = None if scale is None else (float(scale[0]), float(scale[1]))
+        # scale augmentation reads windows of patch / s pixels: pad for the largest one
+        self.big = patch if self.scale is None else int(np.ceil(patch / self.scale[0])) + 1
+        self.pad = self.big // 2 + 1
+        self.padded = np.stack([np.pad(x, self.pad, constant_values=pp.background) for x in frames.x])
         f, r, c = np.nonzero(frames.labels > 0)
         cls = frames.labels[f, r, c]
         self.pix = {k: (f[cls == k], r[cls == k], c[cls == k]) for k in (PHYSICAL, NONPHYSICAL)}
@@ -50,11 +80,16 @@ class PatchBatches(TorchDataset):
             f, r, c, cls = self.all
             j = rng.integers(len(f), size=self.bs)
             f, r, c, y = f[j], r[j], c[j], (cls[j] == PHYSICAL).astype(int)
-        x = np.empty((len(f), self.patch, self.patch), np.float32)
+        s = 1.0 if self.scale is None else _log_uniform(rng, self.scale)
+        w = self.patch if self.scale is None else max(8, int(round(self.patch / s)))
+        x = np.empty((len(f), w, w), np.float32)
         for fi in np.unique(f):
             m = f == fi
-            x[m] = patches(self.padded[fi], r[m], c[m], self.patch)
-        return torch.from_numpy(x[:, None]), torch.from_numpy(y)
+            # same placement as preprocess.patches: pixel at offset w // 2 of its window
+            x[m] = patches(self.padded[fi], r[m] + self.pad - w // 2, c[m] + self.pad - w // 2, w)
+        if w != self.patch:
+            x = np.stack([_resize_nearest(p, self.patch) for p in x])
+        return torch.from_numpy(np.ascontiguousarray(x[:, None])), torch.from_numpy(y)
 
 
 class FixedPatches(TorchDataset):
@@ -86,9 +121,11 @@ class CropBatches(TorchDataset):
     mirrored left-right at random (a mirrored hanging towel is a valid towel)."""
 
     def __init__(self, frames: Frames, pp: Preprocess, crop_size: int, batch_size: int, batches: int,
-                 seed: int, with_edges: bool, flip: bool = True):
+                 seed: int, with_edges: bool, flip: bool = True, scale=None, relabel_radius: float = 2.0):
         self.fr, self.pp, self.cs, self.bs, self.n, self.seed = frames, pp, crop_size, batch_size, batches, seed
         self.with_edges, self.flip, self.epoch = with_edges, flip, 0
+        self.scale = None if scale is None else (float(scale[0]), float(scale[1]))
+        self.relabel_radius = float(relabel_radius)
         self.edges = [np.argwhere(l > 0) for l in frames.labels]
         if not any(len(e) for e in self.edges):
             raise ValueError("the training frames hold no edge pixel")
@@ -104,12 +141,16 @@ class CropBatches(TorchDataset):
             if not len(self.edges[f]):
                 continue
             r, c = self.edges[f][rng.integers(len(self.edges[f]))] + rng.integers(-self.cs // 4, self.cs // 4 + 1, 2)
-            box = (r - self.cs // 2, r - self.cs // 2 + self.cs, c - self.cs // 2, c - self.cs // 2 + self.cs)
+            w = self.cs if self.scale is None else max(16, int(round(self.cs / _log_uniform(rng, self.scale))))
+            box = (r - w // 2, r - w // 2 + w, c - w // 2, c - w // 2 + w)
             x = crop(self.fr.x[f], box, self.pp.background)
             y = crop(self.fr.labels[f], box, 0)
+            if w != self.cs:
+                x = _resize_nearest(x.astype(np.float32), self.cs)
+                y = relabel_edges(x, _resize_nearest(y, self.cs), self.pp, self.relabel_radius)
             if self.flip and rng.random() < 0.5:
                 x, y = x[:, ::-1], y[:, ::-1]
-            xs.append(_inputs(x, y, self.with_edges))
+            xs.append(_inputs(np.ascontiguousarray(x), np.ascontiguousarray(y), self.with_edges))
             ys.append(y.astype(np.int64))
         return torch.from_numpy(np.stack(xs)), torch.from_numpy(np.stack(ys))
 
@@ -140,7 +181,8 @@ class EdgeDataModule(pl.LightningDataModule):
                  val_fraction: float = 0.2, max_configurations: int | None = None,
                  max_views: int | None = None, train_configurations: int | None = None, patch: int = 50, crop: int = 160, batch_size: int = 64,
                  train_batches: int = 200, val_patches: int = 8192, val_frames: int = 16,
-                 with_edges: bool = False, num_workers: int = 0, progress: bool = True):
+                 with_edges: bool = False, scale: list | None = None, num_workers: int = 0,
+                 progress: bool = True):
         super().__init__()
         if mode not in ("patches", "crops"):
             raise ValueError(f"datamodule mode must be 'patches' or 'crops', got {mode!r}")
@@ -148,7 +190,7 @@ class EdgeDataModule(pl.LightningDataModule):
         self.kw = dict(seed=seed, val_fraction=val_fraction, max_configurations=max_configurations,
                        max_views=max_views, train_configurations=train_configurations, patch=patch, crop=crop, batch_size=batch_size,
                        train_batches=train_batches, val_patches=val_patches, val_frames=val_frames,
-                       with_edges=with_edges, num_workers=num_workers)
+                       with_edges=with_edges, scale=scale, num_workers=num_workers)
         self.progress = progress
         self.train_frames = self.val_frames = None
 
@@ -172,11 +214,11 @@ class EdgeDataModule(pl.LightningDataModule):
         self.val_box_frames = self.val_frames.subset(np.unique(vsel))
         if self.mode == "patches":
             self.train_ds = PatchBatches(self.train_frames, self.pp, k["patch"], k["batch_size"],
-                                         k["train_batches"], k["seed"])
+                                         k["train_batches"], k["seed"], scale=k["scale"])
             self.val_ds = FixedPatches(self.val_frames, self.pp, k["patch"], k["val_patches"], 512, k["seed"])
         else:
             self.train_ds = CropBatches(self.train_frames, self.pp, k["crop"], k["batch_size"],
-                                        k["train_batches"], k["seed"], k["with_edges"])
+                                        k["train_batches"], k["seed"], k["with_edges"], scale=k["scale"])
             self.val_ds = BoxFrames(self.val_box_frames, self.pp, k["with_edges"])
 
     def set_epoch(self, epoch: int):

@@ -87,8 +87,9 @@ def crop(x: np.ndarray, box, pad_value: float) -> np.ndarray:
 
 
 def patches(x_padded: np.ndarray, rows: np.ndarray, cols: np.ndarray, size: int) -> np.ndarray:
-    """(N, size, size) patches of an image padded by size // 2 on every side; patch i covers
-    original rows rows[i] - size//2 .. rows[i] + size - size//2 - 1 (seed 003's h(p))."""
+    """(N, size, size) windows of x_padded with top-left corners (rows, cols). For an image padded
+    by pad_for_patches, (rows, cols) are the original pixels and patch i covers original rows
+    rows[i] - size//2 .. rows[i] + size - size//2 - 1 (seed 003's h(p))."""
     ar = np.arange(size)
     return x_padded[(rows[:, None] + ar)[:, :, None], (cols[:, None] + ar)[:, None, :]]
 
