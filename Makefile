@@ -6,7 +6,7 @@ export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= osmesa
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own evaluate bench-perception plots dataset-size table3
+.PHONY: setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own evaluate bench-perception plots dataset-size table3
 
 $(STAMP): pyproject.toml
 	@if ! ldconfig -p | grep -q libOSMesa; then \
@@ -68,8 +68,19 @@ finetune-own: $(STAMP)
 
 finetune: finetune-local finetune-own
 
+# A third stage: scale augmentation (crops / patches zoomed 0.6-1.25x, V_d re-run), from the
+# fine-tuned weights. Cloths b and d are 0.6x the training towel, c is 1.2x.
+SCALE = [0.6,1.25]
+finetune-scale-local: $(STAMP)
+	$(FINETUNE) model=local_patch model.optimizer.lr=3e-4 'datamodule.scale=$(SCALE)' init_from=$(call best,local_patch_ft) hydra.run.dir=outputs/runs/local_patch_scale
+
+finetune-scale-own: $(STAMP)
+	$(FINETUNE) model=edge_unet model.optimizer.lr=5e-4 'datamodule.scale=$(SCALE)' init_from=$(call best,edge_unet_ft) hydra.run.dir=outputs/runs/edge_unet_scale
+
+finetune-scale: finetune-scale-local finetune-scale-own
+
 # Seed 003 Table 3 on cloths a-d (test frames generated on first use) + accuracy vs beta.
-EVAL_MODELS ?= models.local=outputs/runs/local_patch_ft/model.onnx models.own=outputs/runs/edge_unet_ft/model.onnx
+EVAL_MODELS ?= models.local=outputs/runs/local_patch_scale/model.onnx models.own=outputs/runs/edge_unet_scale/model.onnx
 evaluate: $(STAMP)
 	$(PY) evaluate.py $(EVAL_MODELS)
 
@@ -77,12 +88,12 @@ bench-perception: $(STAMP)
 	$(PY) benchmarks/perception.py
 
 plots: $(STAMP)
-	$(PY) scripts/plot_training.py outputs/runs/local_patch outputs/runs/local_patch_ft outputs/runs/global_fcn outputs/runs/edge_unet outputs/runs/edge_unet_ft --out docs/training_curves.png
+	$(PY) scripts/plot_training.py outputs/runs/local_patch outputs/runs/local_patch_ft outputs/runs/global_fcn outputs/runs/edge_unet outputs/runs/edge_unet_ft outputs/runs/local_patch_scale outputs/runs/edge_unet_scale --out docs/training_curves.png
 
 dataset-size: $(STAMP)
 	$(PY) scripts/dataset_size.py --model edge_unet --sizes 1 2 4 8 16 32 --minutes 4
 
-table3: train-all finetune evaluate plots
+table3: train-all finetune finetune-scale evaluate plots
 
 clean-data:
 	rm -rf data/demo_train

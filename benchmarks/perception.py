@@ -26,9 +26,9 @@ def p(ts, q):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--local", default=str(ROOT / "outputs/runs/local_patch_ft"), help="train.py run dir")
+    ap.add_argument("--local", default=str(ROOT / "outputs/runs/local_patch_scale"), help="train.py run dir")
     ap.add_argument("--global", dest="global_", default=str(ROOT / "outputs/runs/global_fcn"))
-    ap.add_argument("--own", default=str(ROOT / "outputs/runs/edge_unet_ft"))
+    ap.add_argument("--own", default=str(ROOT / "outputs/runs/edge_unet_scale"))
     ap.add_argument("--dataset", default=str(ROOT / "data/paper_train_s0"))
     ap.add_argument("--frames", type=int, default=10)
     ap.add_argument("--threads", type=int, default=2)
