@@ -6,7 +6,6 @@ Trains one model per size with the same budget and the same validation configura
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import subprocess
 import sys

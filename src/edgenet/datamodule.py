@@ -12,7 +12,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset as TorchDataset
 
 from .frames import NONPHYSICAL, PHYSICAL, Frames, edge_epsilon, load_frames, split_by_configuration
-from .preprocess import Preprocess, cloth_box, crop, pad_for_patches, patches
+from .preprocess import Preprocess, cloth_box, crop, patches
 
 log = logging.getLogger(__name__)
 

@@ -11,7 +11,7 @@ import torch
 from torchmetrics.classification import BinaryAccuracy
 
 from . import losses
-from .frames import NONPHYSICAL, PHYSICAL
+from .frames import PHYSICAL
 from .models import BUILDERS
 from .perception import global_physical, prob_global_box, prob_local, prob_own_box
 from .preprocess import Preprocess, cloth_box, crop
@@ -72,6 +72,16 @@ class EdgeModule(pl.LightningModule):
     # --- image panels of predicted edges on validation frames -----------------------------------
     def frame_probabilities(self, x: np.ndarray, vd: np.ndarray) -> np.ndarray:
         raise NotImplementedError
+
+    def _on_box(self, x, vd, box_fn) -> np.ndarray:
+        """Whole-image nets: run box_fn(x_box, vd_box) on the cloth's box, P map back on V_d."""
+        box = cloth_box(x, self.pp)
+        pb = box_fn(crop(x, box, self.pp.background), crop(vd.astype(np.float32), box, 0.0))
+        p = np.full(vd.shape, np.nan, np.float32)
+        r, c = np.nonzero(vd)
+        p[r, c] = pb[r - box[0], c - box[2]]
+        self.net.train(self.training)
+        return p
 
     def _panels(self):
         dm = getattr(self.trainer, "datamodule", None)
@@ -151,13 +161,7 @@ class GlobalFCNModule(EdgeModule):
         self._acc(self.val_acc, out, y)
 
     def frame_probabilities(self, x, vd):
-        box = cloth_box(x, self.pp)
-        pb = prob_global_box(self.net, crop(x, box, self.pp.background))
-        p = np.full(vd.shape, np.nan, np.float32)
-        r, c = np.nonzero(vd)
-        p[r, c] = pb[r - box[0], c - box[2]]
-        self.net.train(self.training)
-        return p
+        return self._on_box(x, vd, lambda xb, vb: prob_global_box(self.net, xb))
 
 
 class EdgeUNetModule(EdgeModule):
@@ -193,13 +197,7 @@ class EdgeUNetModule(EdgeModule):
         self._acc(self.val_acc, logits, y)
 
     def frame_probabilities(self, x, vd):
-        box = cloth_box(x, self.pp)
-        pb = prob_own_box(self.net, crop(x, box, self.pp.background), crop(vd.astype(np.float32), box, 0.0))
-        p = np.full(vd.shape, np.nan, np.float32)
-        r, c = np.nonzero(vd)
-        p[r, c] = pb[r - box[0], c - box[2]]
-        self.net.train(self.training)
-        return p
+        return self._on_box(x, vd, lambda xb, vb: prob_own_box(self.net, xb, vb))
 
 
 MODULES = {m.kind: m for m in (LocalPatchModule, GlobalFCNModule, EdgeUNetModule)}

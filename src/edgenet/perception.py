@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from .pipeline import METHODS, EdgePipeline, EdgeResult, fuse, z_ee_from  # noqa: F401 (re-exported)
+from .pipeline import EdgePipeline
 from .preprocess import Preprocess, pad_for_patches, patches
 
 

@@ -3,8 +3,6 @@ cloth's box, and which network sees what, then Eq. 5's fusion."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
-
 import numpy as np
 
 from .preprocess import Preprocess, cloth_box, crop, edges, normalise

@@ -53,7 +53,6 @@ def run(cfg: DictConfig) -> float | None:
         if src.kind != model.kind:
             raise ValueError(f"init_from={cfg.init_from} holds a {src.kind} model, not {model.kind}")
         model.load_state_dict(src.state_dict())
-        model._initialised_from = str(cfg.init_from)
         log.info("initialised %s from %s", model.kind, cfg.init_from)
     callbacks = _instantiate_all(cfg.get("callbacks"))
     loggers = _instantiate_all(cfg.get("logger"))

@@ -25,17 +25,13 @@ def edge_panel(x: np.ndarray, vd: np.ndarray, prob: np.ndarray, labels: np.ndarr
         lab[r[~lp], c[~lp]] = (230, 30, 30)
         wrong = phys != lp
         pred[r[wrong], c[wrong]] = (255, 255, 255)
-    img = np.concatenate([pred, lab], 1)
-    if crop_to_cloth and (x != pp.background).any():
-        keep = np.concatenate([x != pp.background] * 2, 1)
+    keep = x != pp.background
+    if crop_to_cloth and keep.any():
         rows, cols = np.flatnonzero(keep.any(1)), np.flatnonzero(keep.any(0))
-        H, W = x.shape
-        r0, r1 = max(0, rows[0] - 10), min(H, rows[-1] + 10)
-        # keep both halves aligned: crop columns inside each half
-        cc = np.flatnonzero((x != pp.background).any(0))
-        c0, c1 = max(0, cc[0] - 10), min(W, cc[-1] + 10)
-        img = np.concatenate([img[r0:r1, c0:c1], img[r0:r1, W + c0:W + c1]], 1)
-    return np.ascontiguousarray(img)
+        r0, r1 = max(0, rows[0] - 10), rows[-1] + 10
+        c0, c1 = max(0, cols[0] - 10), cols[-1] + 10
+        pred, lab = pred[r0:r1, c0:c1], lab[r0:r1, c0:c1]
+    return np.ascontiguousarray(np.concatenate([pred, lab], 1))
 
 
 def save_png(path, rgb: np.ndarray) -> None:
