@@ -18,7 +18,7 @@ robot:
   rotate_speed: 180.0    # deg/s about the vertical axis
   shake: {amplitude: 0.05, frequency: 2.0, cycles: 3}   # m, Hz, periods (vertical)
   slide_step: 0.02       # m: Follow-Edge re-pinches the cloth every this distance (sliding pinch)
-  unfold_spread: 0.95    # Unfold pulls the held points apart to this fraction of their rest distance
+  unfold_spread: 1.0     # Unfold pulls the held points apart to this fraction of their rest distance
   reach: {enabled: false, center: [0.0, 0.0, 1.0], radius: 0.9}  # optional reachability limit
 # Settle: the cloth is settled when the fastest vertex moves slower than speed_tol for hold_time;
 # after max_time the observation is taken anyway and `settled` is False in the step info.
@@ -60,6 +60,11 @@ labels:
   label_radius: 2        # px: a V_d pixel within this of painted pixels is physical (Y_hat)
   exact_radius: 3        # px: the same radius for the exact (mesh) labelling
   exact_sample: 0.002    # m: spacing of points sampled along the mesh border
+# Success of an unfolding attempt (clothsim.scoring, from the mesh; scoring only)
+success:
+  corner_tol: 0.04       # m (material): a gripper holds a corner when its patch centre is this close
+  min_coverage: 0.9      # projected area on the camera's image plane / flat area (issue 4: 90 %)
+  resolution: 0.002      # m: rasterisation step of the projected area
 env:
   max_steps: 30          # Env steps before truncation
   shape_change: true     # reset() applies the free hand's random shape change (as the datasets do)

@@ -25,7 +25,8 @@ class TowelEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
 
-    def __init__(self, cfg=None, overrides: list[str] | None = None, render_mode: str | None = None):
+    def __init__(self, cfg=None, overrides: list[str] | None = None, render_mode: str | None = None,
+                 oracle_labels: bool = False):
         from omegaconf import DictConfig, OmegaConf
 
         from .configs import compose
@@ -58,10 +59,15 @@ class TowelEnv(gym.Env):
         })
         self.world: World | None = None
         self.steps = 0
+        # ORACLE mode only: info["oracle_labels"] holds the exact (mesh) edge labels of the frame
+        # just observed, for a planner that is scored with perfect perception. Never in the obs.
+        self.oracle_labels = bool(oracle_labels)
+        self._labels = None
 
     # --- helpers -------------------------------------------------------------------------------
     def _obs(self) -> dict:
-        f = self.world.render(self.world.view_pose(0.0), self.np_random, with_labels=False)
+        f = self.world.render(self.world.view_pose(0.0), self.np_random, with_labels=self.oracle_labels)
+        self._labels = f.get("labels_exact")
         return {"depth": f["depth"], "intrinsics": f["intrinsics"], "extrinsics": f["extrinsics"],
                 "gripper_poses": f["gripper_poses"],
                 "grippers_closed": np.array([self.world.robot.holding(a) for a in (0, 1)], np.int8)}
@@ -73,7 +79,20 @@ class TowelEnv(gym.Env):
         gt["held"] = [h.tolist() for h in w.robot.held]
         gt["vertices"] = w.scene.verts.copy()
         gt["corners"] = w.scene.corners.tolist()
+        gt["outcome"] = self.outcome()
         return gt
+
+    def outcome(self) -> dict:
+        """Scoring only: which corners the grippers hold, projected coverage, unfolded or not."""
+        from .scoring import outcome
+
+        w = self.world
+        return outcome(w.scene, w.robot.held, w.view_pose(0.0), self.cfg["world"]["success"])
+
+    def _with_labels(self, info: dict) -> dict:
+        if self.oracle_labels:
+            info["oracle_labels"] = self._labels
+        return info
 
     # --- Gymnasium API -------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -86,7 +105,8 @@ class TowelEnv(gym.Env):
             info["shape_change"] = self.world.shape_change(self.np_random)
         self.steps = 0
         info["ground_truth"] = self.ground_truth()
-        return self._obs(), info
+        obs = self._obs()
+        return obs, self._with_labels(info)
 
     def step(self, action):
         if self.world is None:
@@ -125,7 +145,8 @@ class TowelEnv(gym.Env):
                 "settled": bool(res.settled) if res else False, "error": error}
         if not error:
             info["ground_truth"] = self.ground_truth()
-        return self._obs(), 0.0, terminated, truncated, info
+        obs = self._obs()
+        return obs, 0.0, terminated, truncated, self._with_labels(info)
 
     def render(self):
         if self.world is None:

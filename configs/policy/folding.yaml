@@ -1,0 +1,33 @@
+# Seed 003's folding-pattern action selector (src/unfolding/policy.py). Image sizes are in pixels
+# of the 512x424 depth frame; the paper gives none of these values, they are chosen here.
+method: own              # perception in the loop: own | fused | local | global (oracle: separate mode)
+path_points: ${world.env.path_points}
+rotate_deg: 180.0        # Rotate: a backward fold turns into a forward one seen from the other face
+max_rotations: 2         # consecutive Rotates before a Shake instead
+corners:                 # corner analysis (src/unfolding/corners.py)
+  close_px: 2            # morphological closing of the depth-band silhouette (sensor dropouts)
+  min_cloth_px: 200      # fewer silhouette pixels than this: no cloth in view
+  contour_px: 3          # width of the outline band when telling outline edges from inner ones
+  tie_px: 1.0            # contour points within this of the extreme column tie for lateral point
+  inner_px: 7            # edges leaving a lateral point: edge pixels in the ring inner..outer
+  outer_px: 20
+  reach_px: 3            # a branch must come within inner_px + reach_px of the point
+  min_px: 4              # smaller edge groups in the ring are noise
+  link_px: 1             # gaps in Canny's lines bridged when grouping / following edge pixels
+  threshold: ${threshold}  # P(physical) above which an edge (branch) counts as physical
+  min_len_px: 10         # a followed inner edge shorter than this is not an edge
+  simplify_px: 3.0       # Douglas-Peucker tolerance of the followed edge
+  corner_angle_deg: 40.0 # a turn this sharp along the followed hem is the visible corner
+  min_segment_px: 6      # segments shorter than this do not make a corner
+grasp:
+  depth_window_px: 3     # median depth of the cloth pixels within this radius of the target
+  push_in: 0.004         # m along the viewing ray: the sensor sees the cloth's front face
+  inward_px: 2           # image targets are moved this far toward the cloth's centroid
+follow:
+  extension_px: 12       # Follow-Edge continues this far past the end of the visible hem
+spread:
+  min_distance: 0.1      # m: the free hand is moved at least this far from the presenting hand
+verify:                  # after Unfold, from the frame: done, or release and start again
+  min_fill: 0.85         # silhouette area / its minimum-area rectangle
+  min_physical: 0.7      # fraction of outline edge pixels classified physical
+  gripper_margin_px: 3   # the silhouette above the line through the held points (grippers) is cut

@@ -1,0 +1,118 @@
+"""The controller API: exported ONNX edge classifiers + the folding-pattern action selector.
+
+    ctl = Controller.from_config(cfg)            # or Controller(models={...}, method="own", policy=...)
+    ctl.reset()
+    decision = ctl.act(obs)                      # obs: depth, intrinsics, extrinsics,
+                                                 #      gripper_poses, grippers_closed
+    env.step(decision.action)                    # decision.action is None when it is done
+
+It needs neither torch nor the simulator's internals, so the same object can drive a real robot.
+OracleController feeds ground-truth edge labels into the same planner (scoring only)."""
+from __future__ import annotations
+
+import numpy as np
+
+from .corners import PHYSICAL
+from .policy import HOLDER, Decision, FoldingPolicy
+
+
+def check_observation(obs: dict) -> dict:
+    """Reject frames a planner must not act on, with an error naming the input."""
+    if not isinstance(obs, dict):
+        raise TypeError(f"observation must be a dict, got {type(obs).__name__}")
+    need = ("depth", "intrinsics", "extrinsics", "gripper_poses", "grippers_closed")
+    miss = [k for k in need if k not in obs]
+    if miss:
+        raise KeyError(f"observation lacks {miss}; expected keys {list(need)}")
+    d = obs["depth"]
+    if not isinstance(d, np.ndarray) or d.dtype.kind != "f":
+        raise TypeError(f"depth must be a float numpy array in metres, got "
+                        f"{type(d).__name__} {getattr(d, 'dtype', '')}")
+    if d.ndim != 2 or min(d.shape) < 8:
+        raise ValueError(f"depth must be a 2D (H, W) frame, got shape {d.shape}")
+    if not np.isfinite(d).all():
+        raise ValueError(f"depth holds {int((~np.isfinite(d)).sum())} NaN/inf pixels; missing pixels "
+                         "must be 0, as the sensor reports them")
+    if (d < 0).any():
+        raise ValueError(f"depth holds negative values (min {float(d.min()):.3f} m)")
+    if not (d > 0).any():
+        raise ValueError("depth frame is empty (every pixel is 0 = missing)")
+    for k, shape in (("intrinsics", (3, 3)), ("extrinsics", (4, 4)), ("gripper_poses", (2, 7))):
+        a = np.asarray(obs[k])
+        if a.shape != shape or not np.isfinite(a.astype(float)).all():
+            raise ValueError(f"{k} must be a finite {shape} array, got shape {a.shape}")
+    gc = np.asarray(obs["grippers_closed"]).reshape(-1)
+    if gc.shape != (2,):
+        raise ValueError(f"grippers_closed must hold 2 flags, got {gc.shape}")
+    if not gc[HOLDER]:
+        raise ValueError("gripper 0 (the presenting hand) holds nothing: the planner starts from the "
+                         "initial position, the cloth hanging from gripper 0")
+    return obs
+
+
+class Controller:
+    """ONNX perception (edgenet.runtime.OnnxPerception) -> FoldingPolicy."""
+
+    def __init__(self, *, models: dict, method: str, policy: dict, beta: float = 0.6, threshold: float = 0.5,
+                 threads: int | None = None):
+        from edgenet.runtime import OnnxPerception
+
+        need = {"own": ("own",), "fused": ("local", "global"), "local": ("local",), "global": ("global",)}
+        if method not in need:
+            raise ValueError(f"method must be one of {sorted(need)} (or use OracleController), got {method!r}")
+        kw = {("global_" if k == "global" else k): models[k] for k in need[method]}
+        self.method = method
+        self.perception = OnnxPerception(**kw, beta=beta, threshold=threshold, threads=threads)
+        self.policy = FoldingPolicy(dict(policy), self.perception.pp.gamma)
+
+    @classmethod
+    def from_config(cls, cfg, method: str | None = None) -> "Controller":
+        from omegaconf import OmegaConf
+
+        c = OmegaConf.to_container(cfg, resolve=True) if not isinstance(cfg, dict) else cfg
+        return cls(models=c["models"], method=method or c["policy"]["method"], policy=c["policy"],
+                   beta=c["beta"], threshold=c["threshold"], threads=c.get("threads"))
+
+    def reset(self) -> None:
+        self.policy.reset()
+
+    def z_ee(self, obs) -> float:
+        T = np.asarray(obs["extrinsics"], float)
+        return float((np.asarray(obs["gripper_poses"], float)[HOLDER, :3] - T[:3, 3]) @ T[:3, 2])
+
+    def edges(self, obs, **_):
+        r = self.perception.predict(obs["depth"], self.z_ee(obs), self.method)
+        return r.rows, r.cols, r.prob
+
+    def act(self, obs: dict, **kw) -> Decision:
+        check_observation(obs)
+        return self.policy.act(obs, self.edges(obs, **kw))
+
+
+class OracleController(Controller):
+    """ORACLE: the same planner fed the exact (mesh) edge labels of the frame instead of a
+    classifier. act(obs, labels=info["oracle_labels"]); for telling perception errors apart from
+    manipulation errors, never for a real robot."""
+
+    method = "oracle"
+
+    def __init__(self, *, policy: dict, gamma: float):
+        self.perception = None
+        self.policy = FoldingPolicy(dict(policy), gamma)
+
+    @classmethod
+    def from_config(cls, cfg, method=None) -> "OracleController":
+        from omegaconf import OmegaConf
+
+        c = OmegaConf.to_container(cfg, resolve=True) if not isinstance(cfg, dict) else cfg
+        return cls(policy=c["policy"], gamma=c["world"]["labels"]["gamma"])
+
+    def edges(self, obs, labels=None):
+        if labels is None:
+            raise ValueError("OracleController.act needs labels= (the Env's info['oracle_labels'], from "
+                             "TowelEnv(oracle_labels=True))")
+        labels = np.asarray(labels)
+        if labels.shape != obs["depth"].shape:
+            raise ValueError(f"labels shape {labels.shape} differs from the depth frame's {obs['depth'].shape}")
+        rows, cols = np.nonzero(labels)
+        return rows, cols, (labels[rows, cols] == PHYSICAL).astype(np.float32)

@@ -1,0 +1,228 @@
+"""Seed 003's corner analysis on one frame: the cloth's silhouette, its leftmost and rightmost
+perimeter points, the edges that leave each point and their classes, and the folding pattern.
+
+Inputs are what a robot has: a depth frame, Z_EE, and per-pixel edge classes (from the edge
+classifier, or ground truth in the named oracle mode). The state codes are clothsim.states' codes,
+so the analysis can be scored against the mesh's ground truth."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from clothsim.states import BACKWARD, FORWARD_HIDDEN, FORWARD_VISIBLE, REAL_CORNER, STATE_NAMES, UNKNOWN
+
+PHYSICAL, NONPHYSICAL = 1, 2  # edge label coding of the datasets and EdgeResult.label_map()
+
+
+@dataclass
+class Branch:
+    pixels: np.ndarray        # (n, 2) row, col of the edge pixels of this branch near the point
+    p_physical: float         # mean P(physical) over them
+    physical: bool
+    on_contour: float         # fraction of its pixels on the silhouette's outline
+
+
+@dataclass
+class Lateral:
+    side: str
+    pixel: tuple              # (col, row) of the lateral perimeter point
+    state: int = UNKNOWN
+    branches: list = field(default_factory=list)
+    corner: tuple | None = None   # (col, row): the real corner to grasp (real / forward visible)
+    path: list | None = None      # [(col, row), ...]: the physical edge to follow (forward hidden)
+    reason: str = ""
+
+    @property
+    def state_name(self) -> str:
+        return STATE_NAMES[self.state]
+
+
+def silhouette(depth: np.ndarray, z_ee: float, gamma: float, close_px: int) -> np.ndarray:
+    """The cloth: the largest connected part of the depth band Z_EE +- gamma, small holes closed."""
+    band = ((depth > 0) & (np.abs(depth - z_ee) <= gamma)).astype(np.uint8)
+    if close_px > 0:
+        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * close_px + 1, 2 * close_px + 1))
+        band = cv2.morphologyEx(band, cv2.MORPH_CLOSE, k)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(band, connectivity=8)
+    if n <= 1:
+        return np.zeros(depth.shape, bool)
+    big = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    return lab == big
+
+
+def outline(mask: np.ndarray) -> np.ndarray:
+    """(n, 2) col, row of the outer contour of a mask, in order."""
+    cs, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not cs:
+        return np.zeros((0, 2), int)
+    return max(cs, key=len)[:, 0, :]
+
+
+def lateral_pixels(contour: np.ndarray, tie_px: float) -> dict:
+    """Leftmost and rightmost contour points; where several share the extreme column (within
+    tie_px), the middle one of them."""
+    out = {}
+    for side, sign in (("left", 1), ("right", -1)):
+        u = sign * contour[:, 0]
+        ties = contour[u <= u.min() + tie_px]
+        ties = ties[np.argsort(ties[:, 1])]
+        out[side] = tuple(int(v) for v in ties[len(ties) // 2])
+    return out
+
+
+def _branches(point, rows, cols, prob, contour_mask, cfg) -> list[Branch]:
+    """Connected groups of edge pixels in the ring inner_px..outer_px around point that reach
+    the ring's inner border: the edges that leave the point."""
+    c0, r0 = point
+    d = np.hypot(rows - r0, cols - c0)
+    sel = (d >= cfg["inner_px"]) & (d <= cfg["outer_px"])
+    if not sel.any():
+        return []
+    rr, cc, pp, dd = rows[sel], cols[sel], prob[sel], d[sel]
+    R = int(np.ceil(cfg["outer_px"])) + 2
+    img = np.zeros((2 * R + 1, 2 * R + 1), np.uint8)
+    img[rr - r0 + R, cc - c0 + R] = 1
+    if cfg["link_px"] > 0:  # bridge one-pixel gaps in Canny's lines
+        k = np.ones((2 * cfg["link_px"] + 1,) * 2, np.uint8)
+        lab_img = cv2.connectedComponents(cv2.dilate(img, k), connectivity=8)[1]
+    else:
+        lab_img = cv2.connectedComponents(img, connectivity=8)[1]
+    lab = lab_img[rr - r0 + R, cc - c0 + R]
+    out = []
+    for k in np.unique(lab):
+        m = lab == k
+        if m.sum() < cfg["min_px"] or dd[m].min() > cfg["inner_px"] + cfg["reach_px"]:
+            continue
+        p = float(pp[m].mean())
+        out.append(Branch(np.stack([rr[m], cc[m]], 1), p, p > cfg["threshold"],
+                          float(contour_mask[rr[m], cc[m]].mean())))
+    return out
+
+
+def _trace(start: Branch, point, phys_mask: np.ndarray, contour_mask: np.ndarray, cfg) -> list:
+    """Follow the physical edge from a branch into the cloth: the shortest-path tree over physical
+    edge pixels (8-connected, gaps up to link_px) from the branch, away from the lateral point,
+    then the path to the farthest pixel reached, as (col, row) points from the lateral point on."""
+    H, W = phys_mask.shape
+    c0, r0 = point
+    keep = phys_mask.copy()
+    rr, cc = np.ogrid[:H, :W]
+    keep &= (rr - r0) ** 2 + (cc - c0) ** 2 > cfg["inner_px"] ** 2
+    if cfg["link_px"] > 0:
+        k = np.ones((2 * cfg["link_px"] + 1,) * 2, np.uint8)
+        reach = cv2.dilate(keep.astype(np.uint8), k).astype(bool)
+    else:
+        reach = keep
+    lab = cv2.connectedComponents(reach.astype(np.uint8), connectivity=8)[1]
+    seeds = lab[start.pixels[:, 0], start.pixels[:, 1]]
+    seeds = seeds[seeds > 0]
+    if not len(seeds):
+        return []
+    comp = keep & (lab == np.bincount(seeds).argmax())
+    pts = np.argwhere(comp)
+    if len(pts) < cfg["min_len_px"]:
+        return []
+    # geodesic distances from the lateral point over the component's pixels (Dijkstra on the grid)
+    idx = -np.ones((H, W), int)
+    idx[pts[:, 0], pts[:, 1]] = np.arange(len(pts))
+    dist = np.full(len(pts), np.inf)
+    parent = -np.ones(len(pts), int)
+    import heapq
+    heap = []
+    for i in np.flatnonzero(np.hypot(pts[:, 0] - r0, pts[:, 1] - c0) <= cfg["inner_px"] + cfg["reach_px"] + 1):
+        dist[i] = np.hypot(pts[i, 0] - r0, pts[i, 1] - c0)
+        heapq.heappush(heap, (dist[i], i))
+    L = cfg["link_px"] + 1
+    offs = [(a, b) for a in range(-L, L + 1) for b in range(-L, L + 1) if (a or b)]
+    while heap:
+        dcur, i = heapq.heappop(heap)
+        if dcur > dist[i]:
+            continue
+        r, c = pts[i]
+        for a, b in offs:
+            y, x = r + a, c + b
+            if 0 <= y < H and 0 <= x < W and idx[y, x] >= 0:
+                j = idx[y, x]
+                nd = dcur + np.hypot(a, b)
+                if nd < dist[j]:
+                    dist[j], parent[j] = nd, i
+                    heapq.heappush(heap, (nd, j))
+    ok = np.isfinite(dist)
+    if not ok.any():
+        return []
+    end = int(np.flatnonzero(ok)[np.argmax(dist[ok])])
+    path = []
+    while end >= 0:
+        path.append((int(pts[end, 1]), int(pts[end, 0])))
+        end = parent[end]
+    return [tuple(point)] + path[::-1]
+
+
+def _first_turn(path: list, cfg):
+    """Index in path of the first vertex of its simplified polyline that turns by more than
+    corner_angle_deg (a corner of the hem), or None when the edge runs on without a corner."""
+    if len(path) < 3:
+        return None
+    poly = cv2.approxPolyDP(np.asarray(path, np.int32).reshape(-1, 1, 2), cfg["simplify_px"], False)[:, 0, :]
+    for k in range(1, len(poly) - 1):
+        a, b = poly[k] - poly[k - 1], poly[k + 1] - poly[k]
+        if np.linalg.norm(a) < cfg["min_segment_px"] or np.linalg.norm(b) < cfg["min_segment_px"]:
+            continue
+        cosang = float(a @ b / (np.linalg.norm(a) * np.linalg.norm(b)))
+        if np.degrees(np.arccos(np.clip(cosang, -1, 1))) >= cfg["corner_angle_deg"]:
+            return tuple(int(v) for v in poly[k])
+    return None
+
+
+def analyse(depth: np.ndarray, z_ee: float, gamma: float, vd_rows, vd_cols, prob, cfg) -> dict:
+    """Folding pattern of one frame: {"left": Lateral, "right": Lateral, "mask": silhouette}.
+
+    A lateral point with two edges leaving it, both physical, is a real corner; two edges with
+    one (or both) non-physical, a pseudo corner folded backward; three or more, folded forward.
+    For a forward fold the physical edge that runs into the cloth is followed: where it turns (a
+    hem corner), the real corner is visible there; where it runs on without a corner, the corner
+    is hidden and that edge is the path for Follow-Edge. Anything else is unknown."""
+    mask = silhouette(depth, z_ee, gamma, int(cfg["close_px"]))
+    out = {"mask": mask}
+    if mask.sum() < cfg["min_cloth_px"]:
+        for side in ("left", "right"):
+            out[side] = Lateral(side, (-1, -1), UNKNOWN, reason="no cloth in the depth band")
+        return out
+    contour = outline(mask)
+    cmask = np.zeros(mask.shape, np.uint8)
+    cv2.polylines(cmask, [contour.reshape(-1, 1, 2).astype(np.int32)], True, 1, int(cfg["contour_px"]))
+    cmask = cmask.astype(bool)
+    rows, cols = np.asarray(vd_rows), np.asarray(vd_cols)
+    prob = np.asarray(prob, np.float32)
+    phys = np.zeros(mask.shape, bool)
+    phys[rows[prob > cfg["threshold"]], cols[prob > cfg["threshold"]]] = True
+    for side, px in lateral_pixels(contour, cfg["tie_px"]).items():
+        br = _branches(px, rows, cols, prob, cmask, cfg)
+        lat = Lateral(side, px, branches=br)
+        out[side] = lat
+        n = len(br)
+        if n == 2:
+            if all(b.physical for b in br):
+                lat.state, lat.corner, lat.reason = REAL_CORNER, px, "two physical edges"
+            else:
+                lat.state, lat.reason = BACKWARD, "two edges, not both physical"
+        elif n >= 3:
+            inner = min(br, key=lambda b: b.on_contour)
+            if not inner.physical:
+                lat.reason = f"{n} edges, the inner one non-physical"
+                continue
+            path = _trace(inner, px, phys, cmask, cfg)
+            if len(path) < 2:
+                lat.reason = f"{n} edges, the inner physical edge could not be followed"
+                continue
+            turn = _first_turn(path, cfg)
+            if turn is not None:
+                lat.state, lat.corner, lat.reason = FORWARD_VISIBLE, turn, f"{n} edges, inner hem turns at a corner"
+                lat.path = path[: path.index(turn) + 1]
+            else:
+                lat.state, lat.path, lat.reason = FORWARD_HIDDEN, path, f"{n} edges, inner hem runs on without a corner"
+        else:
+            lat.reason = f"{n} edge(s) leave the point"
+    return out

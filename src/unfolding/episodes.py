@@ -1,0 +1,182 @@
+"""Closed-loop unfolding attempts: the controller drives the simulated robot (TowelEnv) from the
+initial position until it declares the towel unfolded or the Env's step limit ends the attempt.
+Ground truth scores each step's corner classification and the final outcome; it never steers.
+
+Attempts run in spawned worker processes (OSMesa and onnxruntime do not survive a fork), one
+thread each, with a progress bar; each attempt is seeded, so results do not depend on workers."""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from clothsim.states import FORWARD_HIDDEN, STATE_NAMES, UNKNOWN
+
+
+def step_record(decision, info) -> dict:
+    """What the policy did on one frame, and (for analysis steps) whether its corner classes
+    matched the mesh's ground truth on every lateral point whose true state is known."""
+    rec = {"phase": decision.phase, "action": decision.name, "side": decision.side, "note": decision.note}
+    if decision.analysis is not None:
+        gt = info["ground_truth"]
+        pred = {s: int(decision.analysis[s].state) for s in ("left", "right")}
+        true = {s: int(gt[s]["state"]) for s in ("left", "right")}
+        judged = [s for s in ("left", "right") if true[s] != UNKNOWN]
+        rec.update(pred=pred, true=true, judged=judged,
+                   correct=(all(pred[s] == true[s] for s in judged) if judged else None))
+    return rec
+
+
+def draw(obs, decision, edges, size: int = 200) -> np.ndarray:
+    """A small RGB picture of the frame: depth band, edge classes, lateral states and the action."""
+    import cv2
+
+    d = obs["depth"]
+    T = obs["extrinsics"].astype(float)
+    z = float((obs["gripper_poses"][0][:3] - T[:3, 3]) @ T[:3, 2])
+    img = np.zeros(d.shape + (3,), np.uint8)
+    band = (d > 0) & (np.abs(d - z) < 0.35)
+    g = np.clip(255 - (d - z + 0.35) / 0.7 * 200, 40, 255).astype(np.uint8)
+    img[band] = np.stack([g, g, g], -1)[band]
+    rows, cols, prob = edges
+    img[rows, cols] = np.where((prob > 0.5)[:, None], [[40, 220, 40]], [[230, 40, 40]])
+    if decision.analysis is not None:
+        for s in ("left", "right"):
+            lat = decision.analysis[s]
+            if lat.pixel[0] >= 0:
+                cv2.circle(img, lat.pixel, 6, (255, 220, 0), 1)
+                cv2.putText(img, STATE_NAMES[lat.state].replace("folded_", "").replace("forward_", "fwd_"),
+                            (max(lat.pixel[0] - 40, 0), max(lat.pixel[1] - 10, 10)), cv2.FONT_HERSHEY_SIMPLEX,
+                            0.4, (255, 255, 255), 1)
+    for p in decision.pixels:
+        cv2.drawMarker(img, tuple(int(v) for v in p), (255, 0, 255), cv2.MARKER_CROSS, 10, 2)
+    if len(decision.pixels) > 1:
+        cv2.polylines(img, [np.asarray(decision.pixels, np.int32).reshape(-1, 1, 2)], False, (255, 0, 255), 1)
+    ys, xs = np.nonzero(band)
+    if len(ys):
+        cy, cx = int(np.median(ys)), int(np.median(xs))
+        h = int(0.42 * d.shape[0])
+        y0, x0 = max(cy - h, 0), max(cx - h, 0)
+        img = img[y0:y0 + 2 * h, x0:x0 + 2 * h]
+    img = cv2.resize(img, (size, size))
+    cv2.putText(img, decision.name, (4, size - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 0), 1)
+    return img
+
+
+def run_attempt(env, controller, seed: int, record: bool = False) -> dict:
+    """One attempt from TowelEnv.reset(seed): returns steps, outcome and (record=True) frames."""
+    from .controller import check_observation
+
+    oracle = getattr(controller, "method", "") == "oracle"
+    obs, info = env.reset(seed=seed)
+    controller.reset()
+    steps, frames, done, error = [], [], False, None
+    while True:
+        kw = {"labels": info["oracle_labels"]} if oracle else {}
+        check_observation(obs)
+        edges = controller.edges(obs, **kw)
+        decision = controller.policy.act(obs, edges)
+        steps.append(step_record(decision, info))
+        if record:
+            frames.append(draw(obs, decision, edges))
+        if decision.action is None:
+            done = True
+            break
+        obs, _, terminated, truncated, info = env.step(decision.action)
+        steps[-1]["ok"], steps[-1]["message"] = info["ok"], info["message"]
+        if "ground_truth" in info:  # scoring record only
+            o = info["ground_truth"]["outcome"]
+            steps[-1]["after"] = {"unfolded": o["unfolded"], "coverage": round(o["coverage"], 3),
+                                  "held_corners": o["held_corners"]}
+        if info.get("error"):
+            error = info["error"]
+        if terminated or truncated:
+            break
+    out = env.outcome() if error is None else {"held_corners": [-1, -1], "adjacent_corners": False,
+                                               "coverage": 0.0, "unfolded": False}
+    judged = [s["correct"] for s in steps if s.get("correct") is not None]
+    res = {"seed": int(seed), "method": controller.method, "declared_done": done, "error": error,
+           "actions": sum(1 for s in steps if s["action"] != "done"), "steps": steps, **out,
+           "classified_steps": len(judged), "correct_steps": int(sum(judged)),
+           "correct_all_steps": bool(judged) and all(judged),
+           "hidden_seen": any(s.get("true", {}).get(k) == FORWARD_HIDDEN for s in steps for k in ("left", "right"))}
+    if record:
+        res["frames"] = frames
+    return res
+
+
+# --- parallel attempts -------------------------------------------------------------------------
+_W: dict = {}
+
+
+def _worker_init(cfg: dict) -> None:
+    os.environ.setdefault("MUJOCO_GL", "osmesa")
+    os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+    import edgenet  # noqa: F401  (torchvision-free import order; see edgenet/__init__)
+
+    _W.clear()
+    _W["cfg"] = cfg
+
+
+def _env(cloth: str):
+    from clothsim.env import TowelEnv
+
+    key = ("env", cloth)
+    if key not in _W:
+        c = _W["cfg"]
+        _W[key] = TowelEnv({"world": c["world"], "camera": c["camera"], "cloth": c["episode_cloths"][cloth]},
+                           oracle_labels=True)
+    return _W[key]
+
+
+def _controller(method: str):
+    from .controller import Controller, OracleController
+
+    key = ("ctl", method)
+    if key not in _W:
+        c = dict(_W["cfg"])
+        c["threads"] = 1
+        _W[key] = OracleController.from_config(c) if method == "oracle" else Controller.from_config(c, method)
+    return _W[key]
+
+
+def _task(task):
+    cloth, method, seed, record = task
+    r = run_attempt(_env(cloth), _controller(method), seed, record)
+    r["cloth"] = cloth
+    return r
+
+
+def run_attempts(cfg: dict, tasks: list, workers: int, cache: Path | None = None, desc: str = "attempts") -> list:
+    """tasks: (cloth, method, seed, record) tuples. With cache, finished attempts are appended to
+    a JSON-lines file and skipped on a rerun (long protocols resume)."""
+    import multiprocessing as mp
+
+    from tqdm import tqdm
+
+    done = {}
+    if cache is not None and cache.exists():
+        for line in cache.read_text().splitlines():
+            try:
+                r = json.loads(line)
+            except json.JSONDecodeError:
+                continue  # a line cut by an interrupted run
+            done[(r["cloth"], r["method"], r["seed"])] = r
+    todo = [t for t in tasks if (t[0], t[1], t[2]) not in done or t[3]]
+    results = [done[(t[0], t[1], t[2])] for t in tasks if (t[0], t[1], t[2]) in done and not t[3]]
+    if todo:
+        ctx = mp.get_context("spawn")
+        f = open(cache, "a") if cache is not None else None
+        try:
+            with ctx.Pool(max(1, int(workers)), initializer=_worker_init, initargs=(cfg,)) as pool:
+                for r in tqdm(pool.imap_unordered(_task, todo), total=len(todo), desc=desc):
+                    results.append(r)
+                    if f is not None:
+                        f.write(json.dumps({k: v for k, v in r.items() if k != "frames"}) + "\n")
+                        f.flush()
+        finally:
+            if f is not None:
+                f.close()
+    return results

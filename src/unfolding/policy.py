@@ -1,0 +1,216 @@
+"""Seed 003's action selector (Fig. 11) as a small state machine over Env actions.
+
+It sees only the robot's view: a depth frame, the camera calibration, the gripper poses and which
+grippers are closed, plus per-pixel edge classes from perception. Arm 0 presents the cloth (the
+initial position holds a corner in it), arm 1 is the free hand.
+
+  analyse  -> real corner: Grasp it (free hand)      -> spread
+              folded forward, corner visible: Grasp the corner
+              folded forward, corner hidden: Follow-Edge along the physical edge (the slide ends
+                                             at the corner and keeps it pinched) -> spread
+              folded backward: Rotate the presenting hand by rotate_deg
+              unknown: Shake
+  spread   -> Move the free hand level with the presenting one, across the camera's view, then
+              Unfold (pull the two held points apart)
+  verify   -> the spread cloth's outline is hem (physical) and its silhouette fills its rotated
+              box: done. Otherwise release the free hand, shake, and start again (seed 003).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from clothsim.camera import backproject
+from clothsim.env import ACTIONS
+from clothsim.states import BACKWARD, FORWARD_HIDDEN, FORWARD_VISIBLE, REAL_CORNER, UNKNOWN
+
+from .corners import analyse, outline, silhouette
+
+HOLDER, FREE = 0, 1
+PRIORITY = (REAL_CORNER, FORWARD_VISIBLE, FORWARD_HIDDEN, BACKWARD, UNKNOWN)
+
+
+@dataclass
+class Decision:
+    """One step of the policy: the Env action (None = the policy declares the towel unfolded), the
+    phase it was taken in, and what it saw (for drawing and for scoring corner classification)."""
+    action: dict | None
+    name: str
+    phase: str
+    analysis: dict | None = None      # corners.analyse output (analyse phase only)
+    side: str | None = None           # lateral point acted on
+    pixels: list = field(default_factory=list)   # image targets (col, row) of the action
+    note: str = ""
+
+
+def _action(name: str, arm: int, n_path: int, target=None, path=None, angle: float = 0.0) -> dict:
+    a = {"type": ACTIONS.index(name), "arm": arm, "target": np.zeros(3, np.float32),
+         "path": np.zeros((n_path, 3), np.float32), "angle": np.array([angle], np.float32)}
+    if target is not None:
+        a["target"] = np.asarray(target, np.float32)
+    if path is not None:
+        a["path"] = np.asarray(path, np.float32)
+    return a
+
+
+def resample(points: np.ndarray, n: int) -> np.ndarray:
+    """n points evenly spaced by arc length along a polyline."""
+    p = np.asarray(points, float)
+    if len(p) == 1:
+        return np.repeat(p, n, 0)
+    s = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    t = np.linspace(0, s[-1], n)
+    return np.stack([np.interp(t, s, p[:, k]) for k in range(p.shape[1])], 1)
+
+
+class FoldingPolicy:
+    def __init__(self, cfg: dict, gamma: float):
+        self.cfg, self.gamma = cfg, float(gamma)
+        self.reset()
+
+    def reset(self) -> None:
+        self.phase = "analyse"
+        self.rotations = 0       # Rotates since the last Shake
+        self.restarts = 0
+        self.pending = None      # what the last action was meant to achieve
+
+    # --- geometry ------------------------------------------------------------------------------
+    def to_world(self, px, obs, mask) -> np.ndarray:
+        """Image point -> world point: the median depth of cloth pixels around it, pushed into
+        the cloth along the viewing ray by push_in (the sensor sees the cloth's front face)."""
+        g = self.cfg["grasp"]
+        depth, K, T = obs["depth"], obs["intrinsics"].astype(float), obs["extrinsics"].astype(float)
+        c, r = int(px[0]), int(px[1])
+        H, W = depth.shape
+        w = int(g["depth_window_px"])
+        r0, r1, c0, c1 = max(r - w, 0), min(r + w + 1, H), max(c - w, 0), min(c + w + 1, W)
+        win, m = depth[r0:r1, c0:c1], mask[r0:r1, c0:c1] & (depth[r0:r1, c0:c1] > 0)
+        if m.any():
+            z = float(np.median(win[m]))
+        else:  # nearest cloth pixel
+            rr, cc = np.nonzero(mask & (depth > 0))
+            k = int(np.argmin((rr - r) ** 2 + (cc - c) ** 2))
+            z = float(depth[rr[k], cc[k]])
+        p = backproject(np.array([[c, r]], float), np.array([z]), K, T)[0]
+        ray = p - T[:3, 3]
+        return p + ray / np.linalg.norm(ray) * float(g["push_in"])
+
+    def inward(self, px, mask, n_px: int):
+        """Move an image point n_px toward the cloth's centroid so that it lands on the cloth."""
+        rr, cc = np.nonzero(mask)
+        d = np.array([cc.mean() - px[0], rr.mean() - px[1]])
+        d /= np.linalg.norm(d) + 1e-9
+        return (int(round(px[0] + d[0] * n_px)), int(round(px[1] + d[1] * n_px)))
+
+    # --- the selector --------------------------------------------------------------------------
+    def act(self, obs: dict, edges) -> Decision:
+        """edges: (rows, cols, P(physical)) of the frame's edge pixels V_d."""
+        closed = np.asarray(obs["grippers_closed"]).astype(bool)
+        n_path = int(self.cfg["path_points"])
+        z_ee = float((obs["gripper_poses"][HOLDER][:3] - obs["extrinsics"][:3, 3]) @ obs["extrinsics"][:3, 2])
+        if self.phase in ("spread", "unfold", "verify") and not closed[FREE]:
+            self.phase = "analyse"          # the free hand lost the cloth
+        if self.phase == "grasp_check":
+            self.phase = "spread" if closed[FREE] else "analyse"
+        if self.phase == "analyse" and closed[FREE]:
+            return Decision(_action("release", FREE, n_path), "release", "analyse", note="free hand must be empty")
+
+        if self.phase == "spread":
+            h, f = obs["gripper_poses"][HOLDER][:3].astype(float), obs["gripper_poses"][FREE][:3].astype(float)
+            ex = obs["extrinsics"][:3, 0].astype(float).copy()
+            ex[2] = 0
+            ex /= np.linalg.norm(ex)
+            s = 1.0 if (f - h) @ ex >= 0 else -1.0
+            dist = max(float(np.linalg.norm(f - h)), float(self.cfg["spread"]["min_distance"]))
+            target = h + s * ex * dist
+            target[2] = h[2]
+            self.phase = "unfold"
+            return Decision(_action("move", FREE, n_path, path=np.repeat(target[None], n_path, 0)), "move", "spread",
+                            note="free hand level with the presenting hand")
+        if self.phase == "unfold":
+            self.phase = "verify"
+            return Decision(_action("unfold", FREE, n_path), "unfold", "unfold")
+        if self.phase == "verify":
+            ok, why = self.verify(obs, edges, z_ee)
+            if ok:
+                return Decision(None, "done", "verify", note=why)
+            self.restarts += 1
+            self.phase = "restart"
+            return Decision(_action("release", FREE, n_path), "release", "verify", note="not unfolded: " + why)
+        if self.phase == "restart":
+            self.phase = "analyse"
+            self.rotations = 0
+            return Decision(_action("shake", HOLDER, n_path), "shake", "restart")
+
+        # analyse
+        rows, cols, prob = edges
+        a = analyse(obs["depth"], z_ee, self.gamma, rows, cols, prob, self.cfg["corners"])
+        mask = a["mask"]
+        gx = self._holder_col(obs)
+        cand = [a[s] for s in ("left", "right")]
+        cand.sort(key=lambda l: (PRIORITY.index(l.state), -abs(l.pixel[0] - gx)))
+        best = cand[0]
+        g = self.cfg["grasp"]
+        if best.state in (REAL_CORNER, FORWARD_VISIBLE):
+            px = self.inward(best.corner, mask, int(g["inward_px"]))
+            self.phase = "grasp_check"
+            return Decision(_action("grasp", FREE, n_path, target=self.to_world(px, obs, mask)), "grasp", "analyse",
+                            a, best.side, [px], best.reason)
+        if best.state == FORWARD_HIDDEN:
+            path = np.asarray(best.path, float)
+            ext = float(self.cfg["follow"]["extension_px"])
+            if len(path) >= 2 and ext > 0:
+                d = path[-1] - path[max(0, len(path) - 6)]
+                path = np.vstack([path, path[-1] + d / (np.linalg.norm(d) + 1e-9) * ext])
+            pts = resample(path, n_path)
+            pts = [self.inward(p, mask, int(g["inward_px"])) for p in pts]
+            world = np.stack([self.to_world(p, obs, mask) for p in pts])
+            self.phase = "grasp_check"
+            return Decision(_action("follow_edge", FREE, n_path, path=world), "follow_edge", "analyse", a, best.side,
+                            pts, best.reason)
+        if best.state == BACKWARD and self.rotations < int(self.cfg["max_rotations"]):
+            self.rotations += 1
+            return Decision(_action("rotate", HOLDER, n_path, angle=np.radians(float(self.cfg["rotate_deg"]))),
+                            "rotate", "analyse", a, best.side, [best.pixel], best.reason)
+        self.rotations = 0
+        return Decision(_action("shake", HOLDER, n_path), "shake", "analyse", a, best.side, [best.pixel],
+                        best.reason or "no pattern")
+
+    def _holder_col(self, obs) -> float:
+        K, T = obs["intrinsics"].astype(float), obs["extrinsics"].astype(float)
+        pc = (obs["gripper_poses"][HOLDER][:3].astype(float) - T[:3, 3]) @ T[:3, :3]
+        return float(K[0, 0] * pc[0] / pc[2] + K[0, 2])
+
+    def verify(self, obs, edges, z_ee) -> tuple[bool, str]:
+        """From the frame: is the cloth spread between the two hands? Its outline must be mostly
+        hem (physical edge pixels) and its silhouette must fill its minimum-area rectangle."""
+        import cv2
+
+        v = self.cfg["verify"]
+        mask = silhouette(obs["depth"], z_ee, self.gamma, int(self.cfg["corners"]["close_px"]))
+        if mask.sum() < self.cfg["corners"]["min_cloth_px"]:
+            return False, "no cloth in view"
+        # the grippers' bodies stand above the held points: keep only what lies below the line
+        # through the two held points' pixels
+        K, T = obs["intrinsics"].astype(float), obs["extrinsics"].astype(float)
+        pc = (obs["gripper_poses"][:, :3].astype(float) - T[:3, 3]) @ T[:3, :3]
+        gu, gv = K[0, 0] * pc[:, 0] / pc[:, 2] + K[0, 2], K[1, 1] * pc[:, 1] / pc[:, 2] + K[1, 2]
+        H, W = mask.shape
+        cc = np.arange(W)
+        if abs(gu[1] - gu[0]) > 1:
+            line = gv[0] + (cc - gu[0]) * (gv[1] - gv[0]) / (gu[1] - gu[0])
+        else:
+            line = np.full(W, gv.max())
+        mask = mask & (np.arange(H)[:, None] >= line[None, :] + float(v["gripper_margin_px"]))
+        if mask.sum() < self.cfg["corners"]["min_cloth_px"]:
+            return False, "no cloth below the grippers"
+        contour = outline(mask)
+        fill = float(mask.sum() / max(cv2.contourArea(cv2.boxPoints(cv2.minAreaRect(contour.astype(np.float32)))), 1.0))
+        cm = np.zeros(mask.shape, np.uint8)
+        cv2.polylines(cm, [contour.reshape(-1, 1, 2).astype(np.int32)], True, 1, int(self.cfg["corners"]["contour_px"]))
+        rows, cols, prob = edges
+        on = cm[rows, cols].astype(bool)
+        phys = float((prob[on] > self.cfg["corners"]["threshold"]).mean()) if on.any() else 0.0
+        ok = fill >= v["min_fill"] and phys >= v["min_physical"]
+        return ok, f"fill {fill:.2f} (>= {v['min_fill']}), outline physical {phys:.2f} (>= {v['min_physical']})"

@@ -1,0 +1,69 @@
+"""evaluate.py's closed-loop stage: seeded attempts per cloth and method, Tables 1-2, figures."""
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+
+from .episodes import run_attempts
+from .report import strip, summarise, write
+
+log = logging.getLogger("evaluate")
+
+
+def attempt_seeds(cfg) -> list[int]:
+    e = cfg["episodes"]
+    return [int(e["first_seed"]) + i for i in range(int(e["attempts"]))]
+
+
+def check_disjoint(cfg, seeds: list[int]) -> None:
+    """Attempt seeds must not be configuration seeds of any training or test dataset on disk."""
+    from edgenet.evaluation import dataset_seeds
+
+    dirs = [Path(cfg["validation"]["dataset_dir"])] + [
+        Path(str(cfg["test_dir"]).replace("{cloth}", k)) for k in cfg["cloths"]]
+    used = set()
+    for d in dirs:
+        if d.is_dir():
+            used |= dataset_seeds(d)
+    clash = sorted(set(seeds) & used)
+    if clash:
+        raise RuntimeError(f"attempt seeds {clash[:5]} are configuration seeds of a dataset; "
+                           "choose another episodes.first_seed")
+
+
+def run_episodes(cfg) -> dict:
+    from omegaconf import DictConfig, OmegaConf
+
+    c = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
+    e = c["episodes"]
+    out = Path(c["out"])
+    out.mkdir(parents=True, exist_ok=True)
+    methods = list(e["methods"])
+    for m in methods:
+        need = {"own": ["own"], "fused": ["local", "global"], "local": ["local"], "global": ["global"]}.get(m, [])
+        miss = [k for k in need if not c["models"].get(k) or not Path(c["models"][k]).is_file()]
+        if miss:
+            raise FileNotFoundError(f"method {m!r} needs the ONNX model(s) {miss} (models.<name>=path); "
+                                    f"have {c['models']}")
+    unknown = [k for k in e["cloths"] if k not in c["episode_cloths"]]
+    if unknown:
+        raise KeyError(f"episodes.cloths {unknown} not in {sorted(c['episode_cloths'])}")
+    seeds = attempt_seeds(c)
+    check_disjoint(c, seeds)
+    k_strip = int(e["strip_attempts"])
+    strip_method = "own" if "own" in methods else methods[0]
+    tasks = [(cl, m, s, m == strip_method and i < k_strip)
+             for i, s in enumerate(seeds) for cl in e["cloths"] for m in methods]
+    t0 = time.time()
+    cache = out / "attempts.jsonl" if e["resume"] else None
+    results = run_attempts(c, tasks, int(e["workers"]), cache, desc="unfolding attempts")
+    wall = time.time() - t0
+    summary = summarise(results)
+    text = write(summary, results, c, out)
+    text += f"\n\n{len(tasks)} attempts ({len(results)} scored) in {wall / 60:.1f} min wall with {e['workers']} workers"
+    print(text)
+    (out / "tables12.txt").write_text(text + "\n")
+    strip([r for r in results if r.get("frames")], out / "episodes_strip.png")
+    log.info("wrote %s", out)
+    return summary

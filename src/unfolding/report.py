@@ -1,0 +1,179 @@
+"""Seed 003's Tables 1 and 2 from closed-loop attempts, with 95 % Wilson intervals."""
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+from clothsim.states import STATE_NAMES
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float, float]:
+    """Rate k/n and its Wilson score interval (nan for n = 0)."""
+    if n == 0:
+        return float("nan"), float("nan"), float("nan")
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return p, max(0.0, c - h), min(1.0, c + h)
+
+
+def fmt_rate(k: int, n: int) -> str:
+    p, lo, hi = wilson(k, n)
+    if n == 0:
+        return "   -   "
+    return f"{100 * p:5.1f} % [{100 * lo:4.1f}, {100 * hi:5.1f}] ({k}/{n})"
+
+
+def summarise(results: list) -> dict:
+    """Per (cloth, method): attempts, unfolding, correct-in-all-steps, per-step accuracy, actions,
+    the Table 1 outcome matrix and the corner-state confusion over judged lateral points."""
+    groups: dict = {}
+    for r in results:
+        groups.setdefault((r["cloth"], r["method"]), []).append(r)
+    out = {}
+    for (cloth, method), rs in sorted(groups.items()):
+        rs = sorted(rs, key=lambda r: r["seed"])
+        n = len(rs)
+        unf = sum(r["unfolded"] for r in rs)
+        allok = sum(r["correct_all_steps"] for r in rs)
+        st_n = sum(r["classified_steps"] for r in rs)
+        st_k = sum(r["correct_steps"] for r in rs)
+        conf = np.zeros((5, 5), int)
+        for r in rs:
+            for s in r["steps"]:
+                for side in s.get("judged", []):
+                    conf[s["true"][side], s["pred"][side]] += 1
+        hidden = [r for r in rs if r["hidden_seen"]]
+        matrix = {"both_ok": sum(r["correct_all_steps"] and r["unfolded"] for r in rs),
+                  "classif_x_unfold_ok": sum((not r["correct_all_steps"]) and r["unfolded"] for r in rs),
+                  "classif_ok_unfold_x": sum(r["correct_all_steps"] and not r["unfolded"] for r in rs),
+                  "both_x": sum((not r["correct_all_steps"]) and not r["unfolded"] for r in rs)}
+        out[f"{cloth}/{method}"] = {
+            "cloth": cloth, "method": method, "attempts": n, "unfolded": unf, "unfolding": wilson(unf, n),
+            "correct_all_steps": allok, "classification": wilson(allok, n),
+            "steps_judged": st_n, "steps_correct": st_k, "step_accuracy": wilson(st_k, st_n),
+            "actions_mean": float(np.mean([r["actions"] for r in rs])) if rs else float("nan"),
+            "actions_max": int(max(r["actions"] for r in rs)) if rs else 0,
+            "hidden_attempts": len(hidden), "hidden_unfolded": sum(r["unfolded"] for r in hidden),
+            "declared_done": sum(r["declared_done"] for r in rs),
+            "errors": sum(bool(r["error"]) for r in rs),
+            "grasp_failures": sum(1 for r in rs for s in r["steps"] if s["action"] in ("grasp", "follow_edge") and s.get("ok") is False),
+            "matrix": matrix, "confusion": conf.tolist(), "seeds": [r["seed"] for r in rs]}
+    return out
+
+
+def tables(summary: dict, cfg) -> str:
+    red = " (REDUCED-SIZE RUN: few attempts, briefly trained models; not the protocol)" if cfg["episodes"]["reduced"] else ""
+    L = [f"Closed-loop unfolding in simulation{red}", "rates with 95 % Wilson intervals", ""]
+    p1 = cfg["paper_table1"]
+    L.append("Table 1: outcomes on the training towel (corner classification correct in all steps x unfolded)")
+    L.append(f"{'method':>8} | {'classif O, unfold O':>20} | {'X, O':>8} | {'O, X':>8} | {'X, X':>8} | step accuracy")
+    for k, s in summary.items():
+        if s["cloth"] != "train":
+            continue
+        n, m = s["attempts"], s["matrix"]
+        pct = lambda v: f"{100 * v / n:5.1f} %" if n else "  -  "
+        L.append(f"{s['method']:>8} | {pct(m['both_ok']):>20} | {pct(m['classif_x_unfold_ok']):>8} | "
+                 f"{pct(m['classif_ok_unfold_x']):>8} | {pct(m['both_x']):>8} | "
+                 f"{fmt_rate(s['steps_correct'], s['steps_judged'])}")
+    L.append(f"{'paper':>8} | {p1['both_ok']:>18} % | {p1['classif_x_unfold_ok']:>6} % | {p1['classif_ok_unfold_x']:>6} % | "
+             f"{p1['both_x']:>6} % | {p1['step_accuracy']} %")
+    L.append("")
+    L.append("Table 2: per cloth (a-d unseen in training): corner classification correct in all steps, unfolding")
+    L.append(f"{'cloth':>5} {'method':>7} | {'corner classification (attempts)':>36} | {'per step':>36} | "
+             f"{'unfolding':>36} | actions | hidden (unfolded/seen) | paper classif / unfold")
+    p2 = cfg["paper_table2"]
+    for k, s in summary.items():
+        pp = p2.get(s["cloth"])
+        L.append(f"{s['cloth']:>5} {s['method']:>7} | {fmt_rate(s['correct_all_steps'], s['attempts']):>36} | "
+                 f"{fmt_rate(s['steps_correct'], s['steps_judged']):>36} | {fmt_rate(s['unfolded'], s['attempts']):>36} | "
+                 f"{s['actions_mean']:5.1f}   | {s['hidden_unfolded']:>3}/{s['hidden_attempts']:<3}"
+                 f"                | " + (f"{pp['classification']} % / {pp['unfolding']} %" if pp else "-"))
+    L.append("")
+    L.append("corner-state confusion over judged lateral points (rows true, columns predicted: "
+             + ", ".join(f"{i}={n}" for i, n in enumerate(STATE_NAMES)) + ")")
+    for k, s in summary.items():
+        L.append(f"  {k}: " + " ".join(str(row) for row in s["confusion"]))
+    L.append("")
+    L.append("simulated robot: IK is not modelled (reach limit off): 0 IK failures by construction; "
+             "grasp failures (no cloth within the grasp radius) per cloth/method: "
+             + ", ".join(f"{k} {s['grasp_failures']}" for k, s in summary.items()))
+    return "\n".join(L)
+
+
+def write(summary: dict, results: list, cfg, out: Path) -> str:
+    out.mkdir(parents=True, exist_ok=True)
+    text = tables(summary, cfg)
+    (out / "tables12.txt").write_text(text + "\n")
+    (out / "tables12.json").write_text(json.dumps(summary, indent=1))
+    with open(out / "attempts.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["cloth", "method", "seed", "unfolded", "coverage", "held_corners", "correct_all_steps",
+                    "classified_steps", "correct_steps", "actions", "declared_done", "error", "action_sequence"])
+        for r in sorted(results, key=lambda r: (r["cloth"], r["method"], r["seed"])):
+            w.writerow([r["cloth"], r["method"], r["seed"], int(r["unfolded"]), f"{r['coverage']:.3f}",
+                        " ".join(map(str, r["held_corners"])), int(r["correct_all_steps"]), r["classified_steps"],
+                        r["correct_steps"], r["actions"], int(r["declared_done"]), r["error"] or "",
+                        " ".join(s["action"] for s in r["steps"])])
+    plot(summary, cfg, out / "unfolding_success.png")
+    return text
+
+
+def plot(summary: dict, cfg, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cloths = list(dict.fromkeys(s["cloth"] for s in summary.values()))
+    methods = list(dict.fromkeys(s["method"] for s in summary.values()))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+    for ax, key, title in ((axes[0], "unfolding", "unfolding success"), (axes[1], "step_accuracy", "corner classification per step")):
+        w = 0.8 / max(len(methods), 1)
+        for i, m in enumerate(methods):
+            xs, ys, lo, hi = [], [], [], []
+            for j, c in enumerate(cloths):
+                s = summary.get(f"{c}/{m}")
+                if s is None or s["attempts"] == 0:
+                    continue
+                p, a, b = s[key]
+                xs.append(j + (i - (len(methods) - 1) / 2) * w)
+                ys.append(100 * p)
+                lo.append(100 * (p - a))
+                hi.append(100 * (b - p))
+            ax.bar(xs, ys, w, yerr=[lo, hi], capsize=3, label=m)
+        if key == "unfolding":
+            pp = cfg["paper_table2"]
+            ax.scatter([j for j, c in enumerate(cloths) if c in pp], [pp[c]["unfolding"] for c in cloths if c in pp],
+                       marker="_", s=300, c="k", label="paper", zorder=5)
+        ax.set_xticks(range(len(cloths)), cloths)
+        ax.set_ylim(0, 105)
+        ax.set_ylabel("%")
+        ax.set_title(title + " (95 % Wilson)")
+    axes[0].legend(fontsize=8, loc="lower left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def strip(results: list, path: Path, max_frames: int = 10) -> None:
+    """One row of frames per recorded attempt, the chosen action written on each frame."""
+    import cv2
+
+    rows = []
+    for r in results:
+        fr = r.get("frames")
+        if not fr:
+            continue
+        fr = list(fr[:max_frames]) + [np.zeros_like(fr[0])] * max(0, max_frames - len(fr))
+        row = np.hstack(fr)
+        label = f"{r['cloth']} seed {r['seed']} ({r['method']}): {'unfolded' if r['unfolded'] else 'NOT unfolded'}"
+        cv2.putText(row, label, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1)
+        rows.append(row)
+    if rows:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        cv2.imwrite(str(path), cv2.cvtColor(np.vstack(rows), cv2.COLOR_RGB2BGR))
