@@ -6,7 +6,7 @@ export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= osmesa
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own evaluate bench-perception plots dataset-size table3
+.PHONY: reproduce setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own evaluate bench-perception plots dataset-size table3
 
 $(STAMP): pyproject.toml
 	@if ! ldconfig -p | grep -q libOSMesa; then \
@@ -21,10 +21,28 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)
 
-# The main job on the embedded default: a small training-towel dataset and its contact sheet.
+# The main job on the embedded default, reduced in size so that it fits 20 minutes on 2 cores:
+# a small training-towel dataset, the three edge classifiers trained briefly (DEMO_MINUTES each,
+# local and global side by side), then evaluate.py on small test sets of cloths a-d (Table 3) and
+# DEMO_ATTEMPTS closed-loop attempts per cloth (Tables 1-2), printed marked as reduced-size.
+DEMO_MINUTES ?= 3
+DEMO_ATTEMPTS ?= 2
+DEMO = outputs/demo
+DEMO_TRAIN = $(PY) train.py dataset_dir=data/demo_train data=small threads=1 trainer.max_epochs=1000 trainer.max_time=00:00:$(DEMO_MINUTES):00 callbacks.progress.refresh_rate=50
 demo: $(STAMP)
 	$(PY) -m clothsim.generate data=small workers=2 out=data/demo_train
 	@echo "contact sheet: data/demo_train/contact_sheet.png"
+	@mkdir -p $(DEMO)
+	@echo "training the local and global detectors side by side for $(DEMO_MINUTES) min (logs: $(DEMO)-local.log, $(DEMO)-global.log)"
+	$(DEMO_TRAIN) model=local_patch hydra.run.dir=$(DEMO)/local_patch > $(DEMO)-local.log 2>&1 & pa=$$!; \
+	$(DEMO_TRAIN) model=global_fcn hydra.run.dir=$(DEMO)/global_fcn > $(DEMO)-global.log 2>&1 & pb=$$!; \
+	wait $$pa && wait $$pb || { echo "demo training failed: see $(DEMO)-local.log, $(DEMO)-global.log"; exit 1; }
+	$(DEMO_TRAIN) model=edge_unet threads=2 hydra.run.dir=$(DEMO)/edge_unet
+	$(PY) evaluate.py models.local=$(DEMO)/local_patch/model.onnx models.global=$(DEMO)/global_fcn/model.onnx \
+	  models.own=$(DEMO)/edge_unet/model.onnx validation.dataset_dir=data/demo_train data.configurations=2 data.views=4 \
+	  'test_dir=data/demo_test_{cloth}_s1000' episodes.attempts=$(DEMO_ATTEMPTS) 'episodes.methods=[own,oracle]' \
+	  episodes.reduced=true episodes.resume=false out=$(DEMO)/evaluate
+	@echo "demo results: $(DEMO)/evaluate (table3.txt, tables12.txt, episodes_strip.png, unfolding_success.png)"
 
 test: $(STAMP)
 	$(PY) -m pytest -q
@@ -84,6 +102,16 @@ EVAL_MODELS ?= models.local=outputs/runs/local_patch_scale/model.onnx models.own
 evaluate: $(STAMP)
 	$(PY) evaluate.py $(EVAL_MODELS)
 
+# The closed-loop protocol (issue 4): seed 003's 20 attempts per cloth and method, then 100 more
+# per cloth (own model and oracle) for tighter intervals. Needs the trained models (make table3).
+REPRO = outputs/reproduce
+reproduce: $(STAMP)
+	@for f in outputs/runs/local_patch_scale/model.onnx outputs/runs/global_fcn/model.onnx outputs/runs/edge_unet_scale/model.onnx; do \
+	  test -f $$f || { echo "missing $$f: train the models first (make table3, about 4 hours on 2 cores)"; exit 1; }; done
+	time $(PY) evaluate.py $(EVAL_MODELS) stages=[episodes] episodes.attempts=20 out=$(REPRO)/p20
+	time $(PY) evaluate.py $(EVAL_MODELS) stages=[episodes] episodes.attempts=100 \
+	  episodes.first_seed=200000 'episodes.methods=[own,oracle]' 'episodes.cloths=[a,b,c,d]' out=$(REPRO)/p100
+
 bench-perception: $(STAMP)
 	$(PY) benchmarks/perception.py
 
@@ -96,4 +124,4 @@ dataset-size: $(STAMP)
 table3: train-all finetune finetune-scale evaluate plots
 
 clean-data:
-	rm -rf data/demo_train
+	rm -rf data/demo_train data/demo_test_* outputs/demo

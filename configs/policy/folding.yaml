@@ -9,10 +9,12 @@ corners:                 # corner analysis (src/unfolding/corners.py)
   min_cloth_px: 200      # fewer silhouette pixels than this: no cloth in view
   contour_px: 3          # width of the outline band when telling outline edges from inner ones
   tie_px: 1.0            # contour points within this of the extreme column tie for lateral point
-  inner_px: 7            # edges leaving a lateral point: edge pixels in the ring inner..outer
-  outer_px: 20
-  reach_px: 3            # a branch must come within inner_px + reach_px of the point
-  min_px: 4              # smaller edge groups in the ring are noise
+  ring_px: 16            # edges leaving a lateral point: runs of edge pixels on this circle
+  ring_width_px: 3       # a branch's pixels lie within this of the circle
+  inner_px: 7            # the followed inner edge starts outside this radius
+  reach_px: 3            # ... and within inner_px + reach_px of the point
+  min_px: 3              # branches with fewer pixels are noise
+  straight_deg: 135.0    # two physical edges meeting at more than this are one straight hem
   link_px: 1             # gaps in Canny's lines bridged when grouping / following edge pixels
   threshold: ${threshold}  # P(physical) above which an edge (branch) counts as physical
   min_len_px: 10         # a followed inner edge shorter than this is not an edge
@@ -23,6 +25,7 @@ grasp:
   depth_window_px: 3     # median depth of the cloth pixels within this radius of the target
   push_in: 0.004         # m along the viewing ray: the sensor sees the cloth's front face
   inward_px: 2           # image targets are moved this far toward the cloth's centroid
+  max_misses: 3          # grasps in a row that find no cloth (each aims further in) before a Shake
 follow:
   extension_px: 12       # Follow-Edge continues this far past the end of the visible hem
 spread:

@@ -73,27 +73,52 @@ def lateral_pixels(contour: np.ndarray, tie_px: float) -> dict:
 
 
 def _branches(point, rows, cols, prob, contour_mask, cfg) -> list[Branch]:
-    """Connected groups of edge pixels in the ring inner_px..outer_px around point that reach
-    the ring's inner border: the edges that leave the point."""
+    """The edges that leave the point: runs of edge pixels met walking once round a circle of
+    ring_px about it (Canny's lines thickened by link_px so that a diagonal line is not missed).
+    A branch's pixels are the edge pixels within ring_width_px of the circle in its angular span."""
     c0, r0 = point
+    R = float(cfg["ring_px"])
+    w = float(cfg["ring_width_px"])
     d = np.hypot(rows - r0, cols - c0)
-    sel = (d >= cfg["inner_px"]) & (d <= cfg["outer_px"])
-    if not sel.any():
+    near = d <= R + w + cfg["link_px"] + 1
+    if not near.any():
         return []
-    rr, cc, pp, dd = rows[sel], cols[sel], prob[sel], d[sel]
-    R = int(np.ceil(cfg["outer_px"])) + 2
-    img = np.zeros((2 * R + 1, 2 * R + 1), np.uint8)
-    img[rr - r0 + R, cc - c0 + R] = 1
-    if cfg["link_px"] > 0:  # bridge one-pixel gaps in Canny's lines
-        k = np.ones((2 * cfg["link_px"] + 1,) * 2, np.uint8)
-        lab_img = cv2.connectedComponents(cv2.dilate(img, k), connectivity=8)[1]
-    else:
-        lab_img = cv2.connectedComponents(img, connectivity=8)[1]
-    lab = lab_img[rr - r0 + R, cc - c0 + R]
+    rr, cc, pp, dd = rows[near], cols[near], prob[near], d[near]
+    S = int(np.ceil(R + w)) + cfg["link_px"] + 2
+    img = np.zeros((2 * S + 1, 2 * S + 1), np.uint8)
+    img[rr - r0 + S, cc - c0 + S] = 1
+    if cfg["link_px"] > 0:
+        img = cv2.dilate(img, np.ones((2 * cfg["link_px"] + 1,) * 2, np.uint8))
+    n = int(np.ceil(2 * np.pi * R * 2))
+    th = np.arange(n) * 2 * np.pi / n
+    hit = img[np.rint(S + R * np.sin(th)).astype(int), np.rint(S + R * np.cos(th)).astype(int)] > 0
+    if not hit.any():
+        return []
+    if hit.all():
+        return []   # the point sits inside a blob of edges: no pattern
+    k0 = int(np.argmin(hit))                # start the walk on a gap
+    hit, th = np.roll(hit, -k0), np.roll(th, -k0)
+    runs, k = [], 0
+    while k < n:
+        if hit[k]:
+            j = k
+            while j + 1 < n and hit[j + 1]:
+                j += 1
+            runs.append((th[k], th[j]))
+            k = j + 1
+        else:
+            k += 1
+    ang = np.arctan2(rr - r0, cc - c0) % (2 * np.pi)
+    band = np.abs(dd - R) <= w
     out = []
-    for k in np.unique(lab):
-        m = lab == k
-        if m.sum() < cfg["min_px"] or dd[m].min() > cfg["inner_px"] + cfg["reach_px"]:
+    pad = 1.5 / R
+    for a, b in runs:
+        a, b = a % (2 * np.pi), b % (2 * np.pi)
+        if a <= b:
+            m = band & (ang >= a - pad) & (ang <= b + pad)
+        else:
+            m = band & ((ang >= a - pad) | (ang <= b + pad))
+        if m.sum() < cfg["min_px"]:
             continue
         p = float(pp[m].mean())
         out.append(Branch(np.stack([rr[m], cc[m]], 1), p, p > cfg["threshold"],
@@ -179,7 +204,9 @@ def _first_turn(path: list, cfg):
 def analyse(depth: np.ndarray, z_ee: float, gamma: float, vd_rows, vd_cols, prob, cfg) -> dict:
     """Folding pattern of one frame: {"left": Lateral, "right": Lateral, "mask": silhouette}.
 
-    A lateral point with two edges leaving it, both physical, is a real corner; two edges with
+    A lateral point with two edges leaving it, both physical, is a real corner (where they meet at
+    less than straight_deg; a straight run of hem is followed down to its corner, which is then a
+    visible forward fold's corner: the extreme point is a bulge of the sheet); two edges with
     one (or both) non-physical, a pseudo corner folded backward; three or more, folded forward.
     For a forward fold the physical edge that runs into the cloth is followed: where it turns (a
     hem corner), the real corner is visible there; where it runs on without a corner, the corner
@@ -205,7 +232,22 @@ def analyse(depth: np.ndarray, z_ee: float, gamma: float, vd_rows, vd_cols, prob
         n = len(br)
         if n == 2:
             if all(b.physical for b in br):
-                lat.state, lat.corner, lat.reason = REAL_CORNER, px, "two physical edges"
+                dirs = [(b.pixels[:, ::-1] - np.asarray(px)).mean(0) for b in br]
+                dirs = [d / (np.linalg.norm(d) + 1e-9) for d in dirs]
+                angle = float(np.degrees(np.arccos(np.clip(dirs[0] @ dirs[1], -1, 1))))
+                if angle < cfg["straight_deg"]:
+                    lat.state, lat.corner, lat.reason = REAL_CORNER, px, f"two physical edges at {angle:.0f} deg"
+                    continue
+                # the point lies on a straight run of hem: the corner is further down that hem
+                low = max(range(2), key=lambda k: dirs[k][1])
+                path = _trace(br[low], px, phys, cmask, cfg)
+                turn = _first_turn(path, cfg) if len(path) >= 2 else None
+                if turn is None:
+                    lat.reason = f"straight physical edge ({angle:.0f} deg) without a corner below"
+                    continue
+                lat.state, lat.corner = FORWARD_VISIBLE, turn
+                lat.path = path[: path.index(turn) + 1]
+                lat.reason = f"straight physical edge ({angle:.0f} deg), corner further down the hem"
             else:
                 lat.state, lat.reason = BACKWARD, "two edges, not both physical"
         elif n >= 3:

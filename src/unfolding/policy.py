@@ -13,7 +13,8 @@ initial position holds a corner in it), arm 1 is the free hand.
   spread   -> Move the free hand level with the presenting one, across the camera's view, then
               Unfold (pull the two held points apart)
   verify   -> the spread cloth's outline is hem (physical) and its silhouette fills its rotated
-              box: done. Otherwise release the free hand, shake, and start again (seed 003).
+              box: done. Otherwise release the free hand, shake, and start again (seed 003),
+              trying the other lateral point first on the next analysis.
 """
 from __future__ import annotations
 
@@ -73,7 +74,9 @@ class FoldingPolicy:
         self.phase = "analyse"
         self.rotations = 0       # Rotates since the last Shake
         self.restarts = 0
-        self.pending = None      # what the last action was meant to achieve
+        self.acted_side = None   # the lateral point of the last grasp / follow-edge
+        self.avoid_side = None   # after a failed unfold: try the other lateral point first
+        self.misses = 0          # consecutive grasps that found no cloth
 
     # --- geometry ------------------------------------------------------------------------------
     def to_world(self, px, obs, mask) -> np.ndarray:
@@ -113,6 +116,7 @@ class FoldingPolicy:
             self.phase = "analyse"          # the free hand lost the cloth
         if self.phase == "grasp_check":
             self.phase = "spread" if closed[FREE] else "analyse"
+            self.misses = 0 if closed[FREE] else self.misses + 1
         if self.phase == "analyse" and closed[FREE]:
             return Decision(_action("release", FREE, n_path), "release", "analyse", note="free hand must be empty")
 
@@ -136,6 +140,7 @@ class FoldingPolicy:
             if ok:
                 return Decision(None, "done", "verify", note=why)
             self.restarts += 1
+            self.avoid_side = self.acted_side if self.avoid_side != self.acted_side else None
             self.phase = "restart"
             return Decision(_action("release", FREE, n_path), "release", "verify", note="not unfolded: " + why)
         if self.phase == "restart":
@@ -149,11 +154,18 @@ class FoldingPolicy:
         mask = a["mask"]
         gx = self._holder_col(obs)
         cand = [a[s] for s in ("left", "right")]
-        cand.sort(key=lambda l: (PRIORITY.index(l.state), -abs(l.pixel[0] - gx)))
+        cand.sort(key=lambda l: (l.side == self.avoid_side, PRIORITY.index(l.state), -abs(l.pixel[0] - gx)))
         best = cand[0]
         g = self.cfg["grasp"]
+        if self.misses >= int(g["max_misses"]):
+            self.misses = 0
+            return Decision(_action("shake", HOLDER, n_path), "shake", "analyse", a, best.side, [best.pixel],
+                            f"{g['max_misses']} grasps in a row found no cloth")
+        inward = int(g["inward_px"]) * (1 + self.misses)   # each miss aims further into the cloth
+        if best.state in (REAL_CORNER, FORWARD_VISIBLE, FORWARD_HIDDEN):
+            self.acted_side = best.side
         if best.state in (REAL_CORNER, FORWARD_VISIBLE):
-            px = self.inward(best.corner, mask, int(g["inward_px"]))
+            px = self.inward(best.corner, mask, inward)
             self.phase = "grasp_check"
             return Decision(_action("grasp", FREE, n_path, target=self.to_world(px, obs, mask)), "grasp", "analyse",
                             a, best.side, [px], best.reason)
@@ -164,7 +176,7 @@ class FoldingPolicy:
                 d = path[-1] - path[max(0, len(path) - 6)]
                 path = np.vstack([path, path[-1] + d / (np.linalg.norm(d) + 1e-9) * ext])
             pts = resample(path, n_path)
-            pts = [self.inward(p, mask, int(g["inward_px"])) for p in pts]
+            pts = [self.inward(p, mask, inward) for p in pts]
             world = np.stack([self.to_world(p, obs, mask) for p in pts])
             self.phase = "grasp_check"
             return Decision(_action("follow_edge", FREE, n_path, path=world), "follow_edge", "analyse", a, best.side,

@@ -1,0 +1,189 @@
+"""The planner on hand-made cloth shapes (no physics), the controller's input checks, the
+ground-truth scoring, and one closed-loop attempt."""
+import json
+
+import numpy as np
+import pytest
+from omegaconf import OmegaConf
+
+from clothsim import labels as L
+from clothsim.camera import look_at
+from clothsim.edges import edge_set
+from clothsim.params import cloth_params
+from clothsim.scoring import outcome
+from clothsim.states import BACKWARD, FORWARD_VISIBLE, REAL_CORNER
+from clothsim.world import HOLDER, World
+from unfolding.controller import Controller, OracleController, check_observation
+from unfolding.corners import analyse
+from unfolding.policy import FoldingPolicy
+from unfolding.report import summarise, wilson
+
+from .test_world import _diamond, _fold, _state
+
+
+@pytest.fixture
+def eval_cfg():
+    from clothsim.configs import compose
+
+    return OmegaConf.to_container(compose("evaluate", []), resolve=True)
+
+
+@pytest.fixture
+def world(tiny_cfg):
+    # a coarse cloth, but the real 512 x 424 camera: the planner's pixel sizes are the defaults
+    cfg = tiny_cfg("cloth.grid=[13,9]", "world.robot.patch_radius=0.06", "camera.width=512",
+                   "camera.height=424", "camera.fx=365.5", "camera.fy=365.5")
+    w = World(cloth_params(cfg["cloth"]), cfg["world"], cfg["camera"])
+    yield w, cfg
+    w.close()
+
+
+def _frame(w, cfg, pos):
+    """Render a hand-made shape held at corner 2; the robot's observation plus oracle edges."""
+    gt = _state(w, pos, cfg)              # sets the shape, holds corner 2, poses the camera
+    T = look_at([0, -0.8, 0.8], [0, 0, 0.8])
+    sc = w.scene
+    sc.data.mocap_pos[sc.gripper_mocap[HOLDER]] = sc.verts[sc.corners[2]]
+    sc.data.mocap_pos[sc.table_mocap] = [0, 0, -10]   # as after the initial position's lift
+    w.camera.set_pose(T, sc.data)
+    depth = w.camera.render_depth(sc.data)
+    lab = cfg["world"]["labels"]
+    z = float((sc.verts[sc.corners[2]] - T[:3, 3]) @ T[:3, 2])
+    vd = edge_set(depth, z, lab["gamma"], lab["canny"]["low"], lab["canny"]["high"], lab["canny"]["aperture"])
+    ex = L.exact_labels(vd, sc.verts, sc.border, w.camera.K, T, depth, lab, cfg["world"]["states"]["visibility_tol"])
+    labels = L.class_map(vd, ex)
+    poses = np.zeros((2, 7), np.float32)
+    poses[:, 3] = 1
+    poses[HOLDER, :3] = sc.verts[sc.corners[2]]
+    poses[1, :3] = [0.5, 0.3, 1.4]
+    obs = {"depth": depth, "intrinsics": w.camera.K.astype(np.float32), "extrinsics": T.astype(np.float32),
+           "gripper_poses": poses, "grippers_closed": np.array([1, 0], np.int8)}
+    rows, cols = np.nonzero(labels)
+    return obs, (rows, cols, (labels[rows, cols] == 1).astype(np.float32)), gt, z
+
+
+@pytest.mark.parametrize("fold,expect", [(None, REAL_CORNER), (0.02, BACKWARD), (-0.06, FORWARD_VISIBLE)])
+def test_corner_analysis_agrees_with_the_mesh_state_rule(world, eval_cfg, fold, expect):
+    w, cfg = world
+    pos = _diamond(w)
+    if fold is not None:
+        pos, _ = _fold(pos, w.scene, 1, 0.12, fold)   # corner 1 folded behind (+y) / in front (-y; 6 cm so that
+        # Canny sees the flap: 2 cm is 7 grey levels of the 8-bit band)
+    obs, edges, gt, z = _frame(w, cfg, pos)
+    a = analyse(obs["depth"], z, cfg["world"]["labels"]["gamma"], *edges, eval_cfg["policy"]["corners"])
+    side = "left" if gt["left"]["corner"] == 1 else "right"
+    other = "right" if side == "left" else "left"
+    assert gt[side]["state"] == expect
+    assert a[side].state == expect, (a[side].reason, [(len(b.pixels), b.p_physical) for b in a[side].branches])
+    assert a[other].state == gt[other]["state"] == REAL_CORNER
+    # the lateral point found in the image is the mesh's lateral vertex
+    assert np.hypot(*(np.subtract(a[side].pixel, gt[side]["pixel"]))) < 4
+
+
+def test_policy_grasps_the_real_corner_at_its_3d_position(world, eval_cfg):
+    w, cfg = world
+    obs, edges, gt, _ = _frame(w, cfg, _diamond(w))
+    pol = FoldingPolicy(eval_cfg["policy"], cfg["world"]["labels"]["gamma"])
+    d = pol.act(obs, edges)
+    assert d.name == "grasp" and d.action["arm"] == 1
+    corners = w.scene.verts[w.scene.corners[[1, 3]]]
+    err = np.linalg.norm(corners - d.action["target"], axis=1).min()
+    assert err < cfg["world"]["robot"]["grasp_radius"], err
+    # the next frame shows the free hand closed: the policy spreads the cloth, then unfolds
+    obs["grippers_closed"] = np.array([1, 1], np.int8)
+    assert pol.act(obs, edges).name == "move"
+    assert pol.act(obs, edges).name == "unfold"
+
+
+def test_policy_rotates_when_both_sides_fold_backward(world, eval_cfg):
+    w, cfg = world
+    pos, _ = _fold(_diamond(w), w.scene, 1, 0.12, 0.02)
+    pos, _ = _fold(pos, w.scene, 3, 0.12, 0.02)
+    obs, edges, gt, _ = _frame(w, cfg, pos)
+    assert gt["left"]["state"] == gt["right"]["state"] == BACKWARD
+    pol = FoldingPolicy(eval_cfg["policy"], cfg["world"]["labels"]["gamma"])
+    d = pol.act(obs, edges)
+    assert d.name == "rotate" and d.action["arm"] == 0
+    assert d.action["angle"][0] == pytest.approx(np.radians(eval_cfg["policy"]["rotate_deg"]))
+    # after max_rotations fruitless turns it shakes instead
+    for _ in range(eval_cfg["policy"]["max_rotations"] - 1):
+        assert pol.act(obs, edges).name == "rotate"
+    assert pol.act(obs, edges).name == "shake"
+
+
+def test_outcome_scores_coverage_and_adjacent_corners(world):
+    w, cfg = world
+    sc = w.scene
+    T = look_at([0, -0.8, 0.8], [0, 0, 0.8])
+    s = cfg["world"]["success"]
+    sc.set_vertex_positions(_diamond(w))
+    c = sc.corners
+    flat = outcome(sc, [[c[2]], [c[1]]], T, s)
+    assert flat["coverage"] == pytest.approx(1.0, abs=0.03)
+    assert flat["held_corners"] == [2, 1] and flat["adjacent_corners"] and flat["unfolded"]
+    assert not outcome(sc, [[c[2]], [c[0]]], T, s)["adjacent_corners"]     # opposite corners
+    assert not outcome(sc, [[c[2]], []], T, s)["unfolded"]
+    pos, flap = _fold(_diamond(w), sc, 1, 0.2, 0.02)
+    sc.set_vertex_positions(pos)
+    folded = outcome(sc, [[c[2]], [c[1]]], T, s)
+    assert folded["coverage"] < 0.9 and not folded["unfolded"]
+
+
+def test_wilson_interval():
+    p, lo, hi = wilson(10, 20)
+    assert p == 0.5 and lo == pytest.approx(0.2993, abs=1e-3) and hi == pytest.approx(0.7007, abs=1e-3)
+    p, lo, hi = wilson(20, 20)
+    assert p == 1.0 and hi == 1.0 and lo == pytest.approx(0.8389, abs=1e-3)
+    assert np.isnan(wilson(0, 0)[0])
+
+
+def test_controller_rejects_bad_frames():
+    good = {"depth": np.full((424, 512), 0.8, np.float32), "intrinsics": np.eye(3), "extrinsics": np.eye(4),
+            "gripper_poses": np.zeros((2, 7)), "grippers_closed": np.array([1, 0])}
+    good["depth"][:10] = 0.0                       # zeros are missing pixels: fine
+    check_observation(good)
+    bad = [({"depth": good["depth"].astype(np.int32)}, TypeError, "float"),
+           ({"depth": good["depth"][None]}, ValueError, "2D"),
+           ({"depth": np.where(np.eye(424, 512) > 0, np.nan, 0.8).astype(np.float32)}, ValueError, "NaN/inf"),
+           ({"depth": np.full((424, 512), -1.0, np.float32)}, ValueError, "negative"),
+           ({"extrinsics": np.eye(3)}, ValueError, "extrinsics"),
+           ({"grippers_closed": np.array([0, 0])}, ValueError, "presenting hand")]
+    for change, exc, msg in bad:
+        with pytest.raises(exc, match=msg):
+            check_observation({**good, **change})
+    with pytest.raises(KeyError, match="lacks"):
+        check_observation({k: v for k, v in good.items() if k != "intrinsics"})
+
+
+def test_controller_needs_its_models(tmp_path, eval_cfg):
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        Controller(models={"own": tmp_path / "missing.onnx"}, method="own", policy=eval_cfg["policy"])
+    with pytest.raises(ValueError, match="method must be one of"):
+        Controller(models={}, method="oracle", policy=eval_cfg["policy"])
+    ctl = OracleController.from_config(eval_cfg)
+    obs = {"depth": np.full((424, 512), 0.8, np.float32), "intrinsics": np.eye(3), "extrinsics": np.eye(4),
+           "gripper_poses": np.zeros((2, 7)), "grippers_closed": np.array([1, 0])}
+    with pytest.raises(ValueError, match="needs labels"):
+        ctl.act(obs)
+
+
+@pytest.mark.slow
+def test_closed_loop_attempt_with_the_oracle_resumes_from_its_cache(tmp_path, eval_cfg):
+    """One attempt of the real protocol, run through the worker pool; a rerun reads the cache."""
+    from unfolding.episodes import run_attempts
+
+    c = eval_cfg
+    c["episode_cloths"]["train"]["grid"] = [13, 9]
+    c["world"]["robot"]["patch_radius"] = 0.06
+    c["world"]["env"]["max_steps"] = 8
+    cache = tmp_path / "attempts.jsonl"
+    r1 = run_attempts(c, [("train", "oracle", 100000, False)], 1, cache)
+    assert len(r1) == 1 and len(cache.read_text().splitlines()) == 1
+    r = r1[0]
+    assert r["method"] == "oracle" and 1 <= r["actions"] <= 8
+    assert r["unfolded"] == (r["adjacent_corners"] and r["coverage"] >= c["world"]["success"]["min_coverage"])
+    assert r["classified_steps"] >= 1 and r["steps"][0]["phase"] == "analyse"
+    r2 = run_attempts(c, [("train", "oracle", 100000, False)], 1, cache)
+    assert json.dumps(r2[0], sort_keys=True) == json.dumps(r, sort_keys=True)
+    s = summarise(r2)["train/oracle"]
+    assert s["attempts"] == 1 and s["unfolded"] == int(r["unfolded"])
