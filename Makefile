@@ -28,7 +28,7 @@ setup: $(STAMP)
 DEMO_MINUTES ?= 3
 DEMO_ATTEMPTS ?= 2
 DEMO = outputs/demo
-DEMO_TRAIN = $(PY) train.py dataset_dir=data/demo_train data=small threads=1 trainer.max_epochs=1000 trainer.max_time=00:00:$(DEMO_MINUTES):00 callbacks.progress.refresh_rate=50
+DEMO_TRAIN = $(PY) train.py dataset_dir=data/demo_train data=small threads=1 trainer.max_epochs=1000 trainer.max_time=00:00:$(shell printf %02d $(DEMO_MINUTES)):00 callbacks.progress.refresh_rate=50
 demo: $(STAMP)
 	$(PY) -m clothsim.generate data=small workers=2 out=data/demo_train
 	@echo "contact sheet: data/demo_train/contact_sheet.png"

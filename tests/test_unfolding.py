@@ -168,8 +168,9 @@ def test_controller_needs_its_models(tmp_path, eval_cfg):
 
 
 @pytest.mark.slow
-def test_closed_loop_attempt_with_the_oracle_resumes_from_its_cache(tmp_path, eval_cfg):
-    """One attempt of the real protocol, run through the worker pool; a rerun reads the cache."""
+def test_closed_loop_attempt_is_reproducible_and_resumes_from_its_cache(tmp_path, eval_cfg):
+    """One attempt of the real protocol through the worker pool; the same seed computed again
+    gives the same attempt; a rerun with the cache reads it instead of simulating."""
     from unfolding.episodes import run_attempts
 
     c = eval_cfg
@@ -183,7 +184,11 @@ def test_closed_loop_attempt_with_the_oracle_resumes_from_its_cache(tmp_path, ev
     assert r["method"] == "oracle" and 1 <= r["actions"] <= 8
     assert r["unfolded"] == (r["adjacent_corners"] and r["coverage"] >= c["world"]["success"]["min_coverage"])
     assert r["classified_steps"] >= 1 and r["steps"][0]["phase"] == "analyse"
+    again = run_attempts(c, [("train", "oracle", 100000, False)], 1, None)[0]
+    assert [s["action"] for s in again["steps"]] == [s["action"] for s in r["steps"]]
+    assert again["coverage"] == pytest.approx(r["coverage"]) and again["held_corners"] == r["held_corners"]
+    cache.write_text(cache.read_text().replace('"coverage": ', '"coverage": 0.0, "was": '))  # mark it
     r2 = run_attempts(c, [("train", "oracle", 100000, False)], 1, cache)
-    assert json.dumps(r2[0], sort_keys=True) == json.dumps(r, sort_keys=True)
+    assert r2[0]["coverage"] == 0.0            # read from the cache, not simulated again
     s = summarise(r2)["train/oracle"]
     assert s["attempts"] == 1 and s["unfolded"] == int(r["unfolded"])

@@ -30,6 +30,9 @@ follow:
   extension_px: 12       # Follow-Edge continues this far past the end of the visible hem
 spread:
   min_distance: 0.1      # m: the free hand is moved at least this far from the presenting hand
+retreat:                 # after a release or a missed grasp the open free hand leaves the view
+  side: 0.5              # m sideways (across the camera's view) from the presenting hand
+  up: 0.4                # m above it
 verify:                  # after Unfold, from the frame: done, or release and start again
   min_fill: 0.85         # silhouette area / its minimum-area rectangle
   min_physical: 0.7      # fraction of outline edge pixels classified physical

@@ -9,6 +9,17 @@ from .frames import PHYSICAL, Frames
 from .pipeline import fuse
 
 
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float, float]:
+    """Rate k/n and its Wilson score interval (nan for n = 0)."""
+    if n == 0:
+        return float("nan"), float("nan"), float("nan")
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return p, max(0.0, c - h), min(1.0, c + h)
+
+
 def counts(pred_physical: np.ndarray, truth: np.ndarray) -> dict:
     """truth: class ids (1 physical, 2 non-physical) at the same pixels."""
     t = truth == PHYSICAL
@@ -179,6 +190,17 @@ def run_perception(cfg) -> dict:
             if n in res:
                 s = res[n]
                 rows.append({"cloth": key, "method": n, "frames": res["_frames"], **s})
+    lines.append("")
+    lines.append("95 % Wilson intervals over edge pixels (pixels of one frame are not independent, so "
+                 "these understate the frame-to-frame spread):")
+    for key, res in results.items():
+        iv = []
+        for n in names:
+            if n in res:
+                k = int(round(res[n]["accuracy"] * res[n]["pixels"]))
+                _, lo, hi = wilson(k, int(res[n]["pixels"]))
+                iv.append(f"{n} [{100 * lo:.1f}, {100 * hi:.1f}]")
+        lines.append(f"  {key}: " + ", ".join(iv))
     lines.append("")
     lines.append("per class (P / R / F1, %):")
     for r in rows:

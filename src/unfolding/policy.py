@@ -113,11 +113,16 @@ class FoldingPolicy:
         n_path = int(self.cfg["path_points"])
         z_ee = float((obs["gripper_poses"][HOLDER][:3] - obs["extrinsics"][:3, 3]) @ obs["extrinsics"][:3, 2])
         if self.phase in ("spread", "unfold", "verify") and not closed[FREE]:
-            self.phase = "analyse"          # the free hand lost the cloth
+            self.phase = "retreat"          # the free hand lost the cloth
         if self.phase == "grasp_check":
             self.phase = "spread" if closed[FREE] else "analyse"
             self.misses = 0 if closed[FREE] else self.misses + 1
+            if not closed[FREE]:
+                return self._retreat(obs, n_path, "analyse", "the grasp found no cloth: free hand out of view")
+        if self.phase == "retreat":
+            return self._retreat(obs, n_path, "analyse", "free hand out of view")
         if self.phase == "analyse" and closed[FREE]:
+            self.phase = "retreat"
             return Decision(_action("release", FREE, n_path), "release", "analyse", note="free hand must be empty")
 
         if self.phase == "spread":
@@ -144,6 +149,8 @@ class FoldingPolicy:
             self.phase = "restart"
             return Decision(_action("release", FREE, n_path), "release", "verify", note="not unfolded: " + why)
         if self.phase == "restart":
+            return self._retreat(obs, n_path, "restart_shake", "free hand out of view")
+        if self.phase == "restart_shake":
             self.phase = "analyse"
             self.rotations = 0
             return Decision(_action("shake", HOLDER, n_path), "shake", "restart")
@@ -188,6 +195,20 @@ class FoldingPolicy:
         self.rotations = 0
         return Decision(_action("shake", HOLDER, n_path), "shake", "analyse", a, best.side, [best.pixel],
                         best.reason or "no pattern")
+
+    def _retreat(self, obs, n_path: int, then: str, note: str) -> Decision:
+        """Move the open free hand up and sideways, out of the camera's view, so that its body
+        does not join the cloth's silhouette in the next frame."""
+        r = self.cfg["retreat"]
+        h, f = obs["gripper_poses"][HOLDER][:3].astype(float), obs["gripper_poses"][FREE][:3].astype(float)
+        ex = obs["extrinsics"][:3, 0].astype(float).copy()
+        ex[2] = 0
+        ex /= np.linalg.norm(ex)
+        s = 1.0 if (f - h) @ ex >= 0 else -1.0
+        target = h + s * ex * float(r["side"]) + np.array([0.0, 0.0, float(r["up"])])
+        self.phase = then
+        return Decision(_action("move", FREE, n_path, path=np.repeat(target[None], n_path, 0)), "move", "retreat",
+                        note=note)
 
     def _holder_col(self, obs) -> float:
         K, T = obs["intrinsics"].astype(float), obs["extrinsics"].astype(float)

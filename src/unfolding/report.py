@@ -8,17 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from clothsim.states import STATE_NAMES
-
-
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float, float]:
-    """Rate k/n and its Wilson score interval (nan for n = 0)."""
-    if n == 0:
-        return float("nan"), float("nan"), float("nan")
-    p = k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return p, max(0.0, c - h), min(1.0, c + h)
+from edgenet.evaluation import wilson
 
 
 def fmt_rate(k: int, n: int) -> str:
