@@ -25,7 +25,7 @@ setup: $(STAMP)
 # a small training-towel dataset, the three edge classifiers trained briefly (DEMO_MINUTES each,
 # local and global side by side), then evaluate.py on small test sets of cloths a-d (Table 3) and
 # DEMO_ATTEMPTS closed-loop attempts per cloth (Tables 1-2), printed marked as reduced-size.
-DEMO_MINUTES ?= 3
+DEMO_MINUTES ?= 2
 DEMO_ATTEMPTS ?= 2
 DEMO = outputs/demo
 DEMO_TRAIN = $(PY) train.py dataset_dir=data/demo_train data=small threads=1 trainer.max_epochs=1000 trainer.max_time=00:00:$(shell printf %02d $(DEMO_MINUTES)):00 callbacks.progress.refresh_rate=50
@@ -40,7 +40,7 @@ demo: $(STAMP)
 	$(DEMO_TRAIN) model=edge_unet threads=2 hydra.run.dir=$(DEMO)/edge_unet
 	$(PY) evaluate.py models.local=$(DEMO)/local_patch/model.onnx models.global=$(DEMO)/global_fcn/model.onnx \
 	  models.own=$(DEMO)/edge_unet/model.onnx validation.dataset_dir=data/demo_train data.configurations=2 data.views=4 \
-	  'test_dir=data/demo_test_{cloth}_s1000' episodes.attempts=$(DEMO_ATTEMPTS) 'episodes.methods=[own,oracle]' \
+	  "test_dir='data/demo_test_{cloth}_s1000'" episodes.attempts=$(DEMO_ATTEMPTS) 'episodes.methods=[own,oracle]' \
 	  episodes.reduced=true episodes.resume=false out=$(DEMO)/evaluate
 	@echo "demo results: $(DEMO)/evaluate (table3.txt, tables12.txt, episodes_strip.png, unfolding_success.png)"
 

@@ -167,3 +167,32 @@ def strip(results: list, path: Path, max_frames: int = 10) -> None:
     if rows:
         path.parent.mkdir(parents=True, exist_ok=True)
         cv2.imwrite(str(path), cv2.cvtColor(np.vstack(rows), cv2.COLOR_RGB2BGR))
+
+
+def main(argv=None) -> None:
+    """python -m unfolding.report OUT: Tables 1-2 from OUT/attempts.jsonl (e.g. of a run that is
+    still going, or was stopped), with the paper's numbers from configs/evaluate.yaml."""
+    import argparse
+
+    from omegaconf import OmegaConf
+
+    from clothsim.configs import compose
+
+    ap = argparse.ArgumentParser(description=main.__doc__)
+    ap.add_argument("out", type=Path)
+    a = ap.parse_args(argv)
+    cache = a.out / "attempts.jsonl"
+    if not cache.is_file():
+        raise SystemExit(f"{cache} does not exist (run evaluate.py with out={a.out} first)")
+    results = []
+    for line in cache.read_text().splitlines():
+        try:
+            results.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    cfg = OmegaConf.to_container(compose("evaluate", []), resolve=True)
+    print(write(summarise(results), results, cfg, a.out))
+
+
+if __name__ == "__main__":
+    main()
