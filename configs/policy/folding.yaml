@@ -21,8 +21,10 @@ corners:                 # corner analysis (src/unfolding/corners.py)
   simplify_px: 3.0       # Douglas-Peucker tolerance of the followed edge
   corner_angle_deg: 40.0 # a turn this sharp along the followed hem is the visible corner
   min_segment_px: 6      # segments shorter than this do not make a corner
+  junction_px: 3         # a followed hem ending this close to a non-physical edge runs under it
 grasp:
-  depth_window_px: 3     # median depth of the cloth pixels within this radius of the target
+  depth_window_px: 3     # depth of the target: a low percentile of the cloth pixels within this
+  depth_percentile: 25   # radius (the silhouette's flying pixels lie behind the cloth)
   push_in: 0.004         # m along the viewing ray: the sensor sees the cloth's front face
   inward_px: 2           # image targets are moved this far toward the cloth's centroid
   max_misses: 3          # grasps in a row that find no cloth (each aims further in) before a Shake

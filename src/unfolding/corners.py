@@ -209,8 +209,9 @@ def analyse(depth: np.ndarray, z_ee: float, gamma: float, vd_rows, vd_cols, prob
     visible forward fold's corner: the extreme point is a bulge of the sheet); two edges with
     one (or both) non-physical, a pseudo corner folded backward; three or more, folded forward.
     For a forward fold the physical edge that runs into the cloth is followed: where it turns (a
-    hem corner), the real corner is visible there; where it runs on without a corner, the corner
-    is hidden and that edge is the path for Follow-Edge. Anything else is unknown."""
+    hem corner) or simply ends, the real corner is visible there; where it ends against a
+    non-physical edge (it runs under a fold), the corner is hidden and that edge is the path for
+    Follow-Edge. Anything else is unknown."""
     mask = silhouette(depth, z_ee, gamma, int(cfg["close_px"]))
     out = {"mask": mask}
     if mask.sum() < cfg["min_cloth_px"]:
@@ -225,6 +226,8 @@ def analyse(depth: np.ndarray, z_ee: float, gamma: float, vd_rows, vd_cols, prob
     prob = np.asarray(prob, np.float32)
     phys = np.zeros(mask.shape, bool)
     phys[rows[prob > cfg["threshold"]], cols[prob > cfg["threshold"]]] = True
+    nonphys = np.zeros(mask.shape, bool)
+    nonphys[rows[prob <= cfg["threshold"]], cols[prob <= cfg["threshold"]]] = True
     for side, px in lateral_pixels(contour, cfg["tie_px"]).items():
         br = _branches(px, rows, cols, prob, cmask, cfg)
         lat = Lateral(side, px, branches=br)
@@ -260,11 +263,19 @@ def analyse(depth: np.ndarray, z_ee: float, gamma: float, vd_rows, vd_cols, prob
                 lat.reason = f"{n} edges, the inner physical edge could not be followed"
                 continue
             turn = _first_turn(path, cfg)
+            end = path[-1]
+            r0, r1 = max(end[1] - cfg["junction_px"], 0), end[1] + cfg["junction_px"] + 1
+            c0, c1 = max(end[0] - cfg["junction_px"], 0), end[0] + cfg["junction_px"] + 1
+            under = bool(nonphys[r0:r1, c0:c1].any())
             if turn is not None:
                 lat.state, lat.corner, lat.reason = FORWARD_VISIBLE, turn, f"{n} edges, inner hem turns at a corner"
                 lat.path = path[: path.index(turn) + 1]
+            elif not under:
+                lat.state, lat.corner, lat.path = FORWARD_VISIBLE, end, path
+                lat.reason = f"{n} edges, inner hem ends in the open: the corner"
             else:
-                lat.state, lat.path, lat.reason = FORWARD_HIDDEN, path, f"{n} edges, inner hem runs on without a corner"
+                lat.state, lat.path = FORWARD_HIDDEN, path
+                lat.reason = f"{n} edges, inner hem runs under a non-physical edge"
         else:
             lat.reason = f"{n} edge(s) leave the point"
     return out

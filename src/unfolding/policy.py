@@ -80,7 +80,8 @@ class FoldingPolicy:
 
     # --- geometry ------------------------------------------------------------------------------
     def to_world(self, px, obs, mask) -> np.ndarray:
-        """Image point -> world point: the median depth of cloth pixels around it, pushed into
+        """Image point -> world point: a low percentile of the depth of the cloth pixels around it
+        (flying pixels at the silhouette lie behind the cloth), pushed into
         the cloth along the viewing ray by push_in (the sensor sees the cloth's front face)."""
         g = self.cfg["grasp"]
         depth, K, T = obs["depth"], obs["intrinsics"].astype(float), obs["extrinsics"].astype(float)
@@ -90,7 +91,7 @@ class FoldingPolicy:
         r0, r1, c0, c1 = max(r - w, 0), min(r + w + 1, H), max(c - w, 0), min(c + w + 1, W)
         win, m = depth[r0:r1, c0:c1], mask[r0:r1, c0:c1] & (depth[r0:r1, c0:c1] > 0)
         if m.any():
-            z = float(np.median(win[m]))
+            z = float(np.percentile(win[m], float(g["depth_percentile"])))
         else:  # nearest cloth pixel
             rr, cc = np.nonzero(mask & (depth > 0))
             k = int(np.argmin((rr - r) ** 2 + (cc - c) ** 2))

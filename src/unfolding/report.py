@@ -46,6 +46,8 @@ def summarise(results: list) -> dict:
             "cloth": cloth, "method": method, "attempts": n, "unfolded": unf, "unfolding": wilson(unf, n),
             "correct_all_steps": allok, "classification": wilson(allok, n),
             "steps_judged": st_n, "steps_correct": st_k, "step_accuracy": wilson(st_k, st_n),
+            "points_judged": int(conf.sum()), "points_correct": int(np.trace(conf)),
+            "point_accuracy": wilson(int(np.trace(conf)), int(conf.sum())),
             "actions_mean": float(np.mean([r["actions"] for r in rs])) if rs else float("nan"),
             "actions_max": int(max(r["actions"] for r in rs)) if rs else 0,
             "hidden_attempts": len(hidden), "hidden_unfolded": sum(r["unfolded"] for r in hidden),
@@ -83,6 +85,10 @@ def tables(summary: dict, cfg) -> str:
                  f"{fmt_rate(s['steps_correct'], s['steps_judged']):>36} | {fmt_rate(s['unfolded'], s['attempts']):>36} | "
                  f"{s['actions_mean']:5.1f}   | {s['hidden_unfolded']:>3}/{s['hidden_attempts']:<3}"
                  f"                | " + (f"{pp['classification']} % / {pp['unfolding']} %" if pp else "-"))
+    L.append("")
+    L.append("per lateral point (a step above is correct only when both judged points are):")
+    for k, s in summary.items():
+        L.append(f"  {k}: {fmt_rate(s['points_correct'], s['points_judged'])}")
     L.append("")
     L.append("corner-state confusion over judged lateral points (rows true, columns predicted: "
              + ", ".join(f"{i}={n}" for i, n in enumerate(STATE_NAMES)) + ")")
