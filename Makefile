@@ -6,7 +6,7 @@ export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= osmesa
 STAMP := $(VENV)/.installed
 
-.PHONY: reproduce setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own evaluate bench-perception plots dataset-size table3
+.PHONY: reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own evaluate bench-perception plots dataset-size table3
 
 $(STAMP): pyproject.toml
 	@if ! ldconfig -p | grep -q libOSMesa; then \
@@ -102,15 +102,20 @@ EVAL_MODELS ?= models.local=outputs/runs/local_patch_scale/model.onnx models.own
 evaluate: $(STAMP)
 	$(PY) evaluate.py $(EVAL_MODELS)
 
-# The closed-loop protocol (issue 4): seed 003's 20 attempts per cloth and method, then 100 more
-# per cloth (own model and oracle) for tighter intervals. Needs the trained models (make table3).
+# The closed-loop protocol (issue 4): seed 003's 20 attempts per cloth with the own model and with
+# the oracle, then 100 more per unseen cloth for tighter intervals; reproduce-fused adds the
+# paper's fused (local + global) detector in the loop on the same 20 seeds (same cache, resumes).
+# Needs the trained models (make table3).
 REPRO = outputs/reproduce
 reproduce: $(STAMP)
 	@for f in outputs/runs/local_patch_scale/model.onnx outputs/runs/global_fcn/model.onnx outputs/runs/edge_unet_scale/model.onnx; do \
 	  test -f $$f || { echo "missing $$f: train the models first (make table3, about 4 hours on 2 cores)"; exit 1; }; done
-	time $(PY) evaluate.py $(EVAL_MODELS) stages=[episodes] episodes.attempts=20 out=$(REPRO)/p20
+	time $(PY) evaluate.py $(EVAL_MODELS) stages=[episodes] episodes.attempts=20 'episodes.methods=[own,oracle]' out=$(REPRO)/p20
 	time $(PY) evaluate.py $(EVAL_MODELS) stages=[episodes] episodes.attempts=100 \
 	  episodes.first_seed=200000 'episodes.methods=[own,oracle]' 'episodes.cloths=[a,b,c,d]' out=$(REPRO)/p100
+
+reproduce-fused: $(STAMP)
+	time $(PY) evaluate.py $(EVAL_MODELS) stages=[episodes] episodes.attempts=20 'episodes.methods=[own,oracle,fused]' out=$(REPRO)/p20
 
 bench-perception: $(STAMP)
 	$(PY) benchmarks/perception.py
