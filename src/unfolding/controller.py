@@ -12,8 +12,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from edgenet.pipeline import z_ee_from
+
 from .corners import PHYSICAL
 from .policy import HOLDER, Decision, FoldingPolicy
+
+# the ONNX models each perception method needs
+NEEDS = {"own": ("own",), "fused": ("local", "global"), "local": ("local",), "global": ("global",)}
 
 
 def check_observation(obs: dict) -> dict:
@@ -57,10 +62,9 @@ class Controller:
                  threads: int | None = None):
         from edgenet.runtime import OnnxPerception
 
-        need = {"own": ("own",), "fused": ("local", "global"), "local": ("local",), "global": ("global",)}
-        if method not in need:
-            raise ValueError(f"method must be one of {sorted(need)} (or use OracleController), got {method!r}")
-        kw = {("global_" if k == "global" else k): models[k] for k in need[method]}
+        if method not in NEEDS:
+            raise ValueError(f"method must be one of {sorted(NEEDS)} (or use OracleController), got {method!r}")
+        kw = {("global_" if k == "global" else k): models[k] for k in NEEDS[method]}
         self.method = method
         self.perception = OnnxPerception(**kw, beta=beta, threshold=threshold, threads=threads)
         self.policy = FoldingPolicy(dict(policy), self.perception.pp.gamma)
@@ -76,12 +80,9 @@ class Controller:
     def reset(self) -> None:
         self.policy.reset()
 
-    def z_ee(self, obs) -> float:
-        T = np.asarray(obs["extrinsics"], float)
-        return float((np.asarray(obs["gripper_poses"], float)[HOLDER, :3] - T[:3, 3]) @ T[:3, 2])
-
     def edges(self, obs, **_):
-        r = self.perception.predict(obs["depth"], self.z_ee(obs), self.method)
+        r = self.perception.predict(obs["depth"], z_ee_from(obs["extrinsics"], obs["gripper_poses"][HOLDER]),
+                                    self.method)
         return r.rows, r.cols, r.prob
 
     def act(self, obs: dict, **kw) -> Decision:

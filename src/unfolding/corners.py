@@ -6,6 +6,7 @@ classifier, or ground truth in the named oracle mode). The state codes are cloth
 so the analysis can be scored against the mesh's ground truth."""
 from __future__ import annotations
 
+import heapq
 from dataclasses import dataclass, field
 
 import cv2
@@ -58,6 +59,13 @@ def outline(mask: np.ndarray) -> np.ndarray:
     if not cs:
         return np.zeros((0, 2), int)
     return max(cs, key=len)[:, 0, :]
+
+
+def outline_band(contour: np.ndarray, shape, width: int) -> np.ndarray:
+    """Boolean mask of the pixels within a band of `width` px along a closed outline."""
+    band = np.zeros(shape, np.uint8)
+    cv2.polylines(band, [contour.reshape(-1, 1, 2).astype(np.int32)], True, 1, int(width))
+    return band.astype(bool)
 
 
 def lateral_pixels(contour: np.ndarray, tie_px: float) -> dict:
@@ -154,7 +162,6 @@ def _trace(start: Branch, point, phys_mask: np.ndarray, contour_mask: np.ndarray
     idx[pts[:, 0], pts[:, 1]] = np.arange(len(pts))
     dist = np.full(len(pts), np.inf)
     parent = -np.ones(len(pts), int)
-    import heapq
     heap = []
     for i in np.flatnonzero(np.hypot(pts[:, 0] - r0, pts[:, 1] - c0) <= cfg["inner_px"] + cfg["reach_px"] + 1):
         dist[i] = np.hypot(pts[i, 0] - r0, pts[i, 1] - c0)
@@ -219,9 +226,7 @@ def analyse(depth: np.ndarray, z_ee: float, gamma: float, vd_rows, vd_cols, prob
             out[side] = Lateral(side, (-1, -1), UNKNOWN, reason="no cloth in the depth band")
         return out
     contour = outline(mask)
-    cmask = np.zeros(mask.shape, np.uint8)
-    cv2.polylines(cmask, [contour.reshape(-1, 1, 2).astype(np.int32)], True, 1, int(cfg["contour_px"]))
-    cmask = cmask.astype(bool)
+    cmask = outline_band(contour, mask.shape, cfg["contour_px"])
     rows, cols = np.asarray(vd_rows), np.asarray(vd_cols)
     prob = np.asarray(prob, np.float32)
     phys = np.zeros(mask.shape, bool)

@@ -7,12 +7,12 @@ thread each, with a progress bar; each attempt is seeded, so results do not depe
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 
 from clothsim.states import FORWARD_HIDDEN, STATE_NAMES, UNKNOWN
+from edgenet.pipeline import z_ee_from
 
 
 def step_record(decision, info) -> dict:
@@ -34,8 +34,7 @@ def draw(obs, decision, edges, size: int = 200) -> np.ndarray:
     import cv2
 
     d = obs["depth"]
-    T = obs["extrinsics"].astype(float)
-    z = float((obs["gripper_poses"][0][:3] - T[:3, 3]) @ T[:3, 2])
+    z = z_ee_from(obs["extrinsics"], obs["gripper_poses"][0])
     img = np.zeros(d.shape + (3,), np.uint8)
     band = (d > 0) & (np.abs(d - z) < 0.35)
     g = np.clip(255 - (d - z + 0.35) / 0.7 * 200, 40, 255).astype(np.uint8)
@@ -112,10 +111,8 @@ _W: dict = {}
 
 
 def _worker_init(cfg: dict) -> None:
-    os.environ.setdefault("MUJOCO_GL", "osmesa")
-    os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
-    import edgenet  # noqa: F401  (torchvision-free import order; see edgenet/__init__)
-
+    # unpickling this function imported the unfolding package, whose first import is edgenet's
+    # import-order guard, and clothsim, which chooses OSMesa rendering
     _W.clear()
     _W["cfg"] = cfg
 

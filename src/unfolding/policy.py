@@ -20,13 +20,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
-from clothsim.camera import backproject
+from clothsim.camera import backproject, project
 from clothsim.env import ACTIONS
 from clothsim.states import BACKWARD, FORWARD_HIDDEN, FORWARD_VISIBLE, REAL_CORNER, UNKNOWN
+from edgenet.pipeline import z_ee_from
 
-from .corners import analyse, outline, silhouette
+from .corners import analyse, outline, outline_band, silhouette
 
 HOLDER, FREE = 0, 1
 PRIORITY = (REAL_CORNER, FORWARD_VISIBLE, FORWARD_HIDDEN, BACKWARD, UNKNOWN)
@@ -73,7 +75,6 @@ class FoldingPolicy:
     def reset(self) -> None:
         self.phase = "analyse"
         self.rotations = 0       # Rotates since the last Shake
-        self.restarts = 0
         self.acted_side = None   # the lateral point of the last grasp / follow-edge
         self.avoid_side = None   # after a failed unfold: try the other lateral point first
         self.misses = 0          # consecutive grasps that found no cloth
@@ -112,7 +113,7 @@ class FoldingPolicy:
         """edges: (rows, cols, P(physical)) of the frame's edge pixels V_d."""
         closed = np.asarray(obs["grippers_closed"]).astype(bool)
         n_path = int(self.cfg["path_points"])
-        z_ee = float((obs["gripper_poses"][HOLDER][:3] - obs["extrinsics"][:3, 3]) @ obs["extrinsics"][:3, 2])
+        z_ee = z_ee_from(obs["extrinsics"], obs["gripper_poses"][HOLDER])
         if self.phase in ("spread", "unfold", "verify") and not closed[FREE]:
             self.phase = "retreat"          # the free hand lost the cloth
         if self.phase == "grasp_check":
@@ -127,13 +128,9 @@ class FoldingPolicy:
             return Decision(_action("release", FREE, n_path), "release", "analyse", note="free hand must be empty")
 
         if self.phase == "spread":
-            h, f = obs["gripper_poses"][HOLDER][:3].astype(float), obs["gripper_poses"][FREE][:3].astype(float)
-            ex = obs["extrinsics"][:3, 0].astype(float).copy()
-            ex[2] = 0
-            ex /= np.linalg.norm(ex)
-            s = 1.0 if (f - h) @ ex >= 0 else -1.0
+            h, f, across = self._across(obs)
             dist = max(float(np.linalg.norm(f - h)), float(self.cfg["spread"]["min_distance"]))
-            target = h + s * ex * dist
+            target = h + across * dist
             target[2] = h[2]
             self.phase = "unfold"
             return Decision(_action("move", FREE, n_path, path=np.repeat(target[None], n_path, 0)), "move", "spread",
@@ -145,7 +142,6 @@ class FoldingPolicy:
             ok, why = self.verify(obs, edges, z_ee)
             if ok:
                 return Decision(None, "done", "verify", note=why)
-            self.restarts += 1
             self.avoid_side = self.acted_side if self.avoid_side != self.acted_side else None
             self.phase = "restart"
             return Decision(_action("release", FREE, n_path), "release", "verify", note="not unfolded: " + why)
@@ -160,7 +156,7 @@ class FoldingPolicy:
         rows, cols, prob = edges
         a = analyse(obs["depth"], z_ee, self.gamma, rows, cols, prob, self.cfg["corners"])
         mask = a["mask"]
-        gx = self._holder_col(obs)
+        gx = float(self._gripper_pixels(obs)[HOLDER, 0])
         cand = [a[s] for s in ("left", "right")]
         cand.sort(key=lambda l: (l.side == self.avoid_side, PRIORITY.index(l.state), -abs(l.pixel[0] - gx)))
         best = cand[0]
@@ -201,35 +197,38 @@ class FoldingPolicy:
         """Move the open free hand up and sideways, out of the camera's view, so that its body
         does not join the cloth's silhouette in the next frame."""
         r = self.cfg["retreat"]
-        h, f = obs["gripper_poses"][HOLDER][:3].astype(float), obs["gripper_poses"][FREE][:3].astype(float)
-        ex = obs["extrinsics"][:3, 0].astype(float).copy()
-        ex[2] = 0
-        ex /= np.linalg.norm(ex)
-        s = 1.0 if (f - h) @ ex >= 0 else -1.0
-        target = h + s * ex * float(r["side"]) + np.array([0.0, 0.0, float(r["up"])])
+        h, _, across = self._across(obs)
+        target = h + across * float(r["side"]) + np.array([0.0, 0.0, float(r["up"])])
         self.phase = then
         return Decision(_action("move", FREE, n_path, path=np.repeat(target[None], n_path, 0)), "move", "retreat",
                         note=note)
 
-    def _holder_col(self, obs) -> float:
-        K, T = obs["intrinsics"].astype(float), obs["extrinsics"].astype(float)
-        pc = (obs["gripper_poses"][HOLDER][:3].astype(float) - T[:3, 3]) @ T[:3, :3]
-        return float(K[0, 0] * pc[0] / pc[2] + K[0, 2])
+    @staticmethod
+    def _across(obs):
+        """Presenting and free hand positions, and the horizontal unit vector across the camera's
+        view that points from the presenting hand toward the free hand's side."""
+        h, f = obs["gripper_poses"][HOLDER][:3].astype(float), obs["gripper_poses"][FREE][:3].astype(float)
+        ex = obs["extrinsics"][:3, 0].astype(float).copy()
+        ex[2] = 0
+        ex /= np.linalg.norm(ex)
+        return h, f, ex if (f - h) @ ex >= 0 else -ex
+
+    @staticmethod
+    def _gripper_pixels(obs) -> np.ndarray:
+        """(2, 2) image (col, row) of both grippers."""
+        return project(obs["gripper_poses"][:, :3].astype(float), obs["intrinsics"].astype(float),
+                       obs["extrinsics"].astype(float))[0]
 
     def verify(self, obs, edges, z_ee) -> tuple[bool, str]:
         """From the frame: is the cloth spread between the two hands? Its outline must be mostly
         hem (physical edge pixels) and its silhouette must fill its minimum-area rectangle."""
-        import cv2
-
         v = self.cfg["verify"]
         mask = silhouette(obs["depth"], z_ee, self.gamma, int(self.cfg["corners"]["close_px"]))
         if mask.sum() < self.cfg["corners"]["min_cloth_px"]:
             return False, "no cloth in view"
         # the grippers' bodies stand above the held points: keep only what lies below the line
         # through the two held points' pixels
-        K, T = obs["intrinsics"].astype(float), obs["extrinsics"].astype(float)
-        pc = (obs["gripper_poses"][:, :3].astype(float) - T[:3, 3]) @ T[:3, :3]
-        gu, gv = K[0, 0] * pc[:, 0] / pc[:, 2] + K[0, 2], K[1, 1] * pc[:, 1] / pc[:, 2] + K[1, 2]
+        gu, gv = self._gripper_pixels(obs).T
         H, W = mask.shape
         cc = np.arange(W)
         if abs(gu[1] - gu[0]) > 1:
@@ -241,10 +240,8 @@ class FoldingPolicy:
             return False, "no cloth below the grippers"
         contour = outline(mask)
         fill = float(mask.sum() / max(cv2.contourArea(cv2.boxPoints(cv2.minAreaRect(contour.astype(np.float32)))), 1.0))
-        cm = np.zeros(mask.shape, np.uint8)
-        cv2.polylines(cm, [contour.reshape(-1, 1, 2).astype(np.int32)], True, 1, int(self.cfg["corners"]["contour_px"]))
         rows, cols, prob = edges
-        on = cm[rows, cols].astype(bool)
+        on = outline_band(contour, mask.shape, self.cfg["corners"]["contour_px"])[rows, cols]
         phys = float((prob[on] > self.cfg["corners"]["threshold"]).mean()) if on.any() else 0.0
         ok = fill >= v["min_fill"] and phys >= v["min_physical"]
         return ok, f"fill {fill:.2f} (>= {v['min_fill']}), outline physical {phys:.2f} (>= {v['min_physical']})"

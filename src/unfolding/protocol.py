@@ -5,6 +5,7 @@ import logging
 import time
 from pathlib import Path
 
+from .controller import NEEDS
 from .episodes import run_attempts
 from .report import strip, summarise, write
 
@@ -41,7 +42,7 @@ def run_episodes(cfg) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     methods = list(e["methods"])
     for m in methods:
-        need = {"own": ["own"], "fused": ["local", "global"], "local": ["local"], "global": ["global"]}.get(m, [])
+        need = NEEDS.get(m, ())
         miss = [k for k in need if not c["models"].get(k) or not Path(c["models"][k]).is_file()]
         if miss:
             raise FileNotFoundError(f"method {m!r} needs the ONNX model(s) {miss} (models.<name>=path); "
