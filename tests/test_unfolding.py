@@ -14,7 +14,7 @@ from clothsim.scoring import outcome
 from clothsim.states import BACKWARD, FORWARD_VISIBLE, REAL_CORNER
 from clothsim.world import HOLDER, World
 from unfolding.controller import Controller, OracleController, check_observation
-from unfolding.corners import analyse
+from unfolding.corners import analyse, lowest_point
 from unfolding.policy import FoldingPolicy
 from unfolding.report import summarise, wilson
 
@@ -111,6 +111,62 @@ def test_policy_rotates_when_both_sides_fold_backward(world, eval_cfg):
     assert pol.act(obs, edges).name == "shake"
 
 
+def test_lowest_point_is_the_diagonal_corner_and_never_a_grasp_target(world, eval_cfg):
+    w, cfg = world
+    obs, edges, gt, z = _frame(w, cfg, _diamond(w))
+    gamma = cfg["world"]["labels"]["gamma"]
+    ccfg = dict(eval_cfg["policy"]["corners"])
+    a = analyse(obs["depth"], z, gamma, *edges, ccfg)
+    assert np.hypot(*np.subtract(lowest_point(a["mask"]), gt["corner_pixels"][0])) < 3   # corner 0: diagonal to 2
+    assert a["left"].state == a["right"].state == REAL_CORNER
+    # with an exclusion radius that reaches the lateral corners, neither may be grasped
+    ccfg["diagonal_px"] = 10_000
+    b = analyse(obs["depth"], z, gamma, *edges, ccfg)
+    for side in ("left", "right"):
+        assert b[side].state != REAL_CORNER and "lowest point" in b[side].reason
+
+
+def test_policy_prefers_a_graspable_side_to_the_one_that_just_failed(world, eval_cfg):
+    w, cfg = world
+    pos, _ = _fold(_diamond(w), w.scene, 1, 0.12, 0.02)     # one side backward, the other a real corner
+    obs, edges, gt, _ = _frame(w, cfg, pos)
+    pol = FoldingPolicy(eval_cfg["policy"], cfg["world"]["labels"]["gamma"])
+    real = "left" if gt["left"]["state"] == REAL_CORNER else "right"
+    pol.avoid_side = real
+    d = pol.act(obs, edges)
+    assert d.name == "grasp" and d.side == real
+
+
+def test_regrasp_hangs_the_towel_from_the_diagonal_corner_and_swaps_the_hands(world, eval_cfg):
+    w, cfg = world
+    pos, _ = _fold(_diamond(w), w.scene, 1, 0.12, 0.02)
+    pos, _ = _fold(pos, w.scene, 3, 0.12, 0.02)        # both sides backward: rotate, rotate, shake, ...
+    obs, edges, gt, _ = _frame(w, cfg, pos)
+    pc = eval_cfg["policy"]
+    assert pc["recover"] == "regrasp"
+    pol = FoldingPolicy(pc, cfg["world"]["labels"]["gamma"])
+    names = [pol.act(obs, edges).name for _ in range(2 * pc["max_rotations"] + pc["max_shakes"])]
+    assert names == (["rotate"] * pc["max_rotations"] + ["shake"]) * pc["max_shakes"] + ["rotate"] * pc["max_rotations"]
+    d = pol.act(obs, edges)                            # a second shake would repeat the first: regrasp
+    assert d.name == "grasp" and d.phase == "regrasp" and d.action["arm"] == 1
+    low = w.scene.verts[w.scene.corners[0]]
+    assert np.linalg.norm(d.action["target"] - low) < cfg["world"]["robot"]["grasp_radius"]
+    obs["grippers_closed"] = np.array([1, 1], np.int8)
+    d = pol.act(obs, edges)
+    assert d.name == "move" and d.action["arm"] == 1
+    assert d.action["path"][-1][2] == pytest.approx(obs["gripper_poses"][0][2])   # level with the presenting hand
+    d = pol.act(obs, edges)
+    assert d.name == "release" and d.action["arm"] == 0 and (pol.holder, pol.free) == (1, 0)
+    obs["grippers_closed"] = np.array([0, 1], np.int8)
+    d = pol.act(obs, edges)
+    assert d.name == "move" and d.action["arm"] == 0                     # the old holder leaves the view
+    d = pol.act(obs, edges)
+    assert d.name == "move" and d.action["arm"] == 1
+    np.testing.assert_allclose(d.action["path"][-1], obs["gripper_poses"][0][:3], atol=1e-6)
+    assert pol.phase == "analyse"
+    check_observation(obs)                                              # only the new holder closed: fine
+
+
 def test_outcome_scores_coverage_and_adjacent_corners(world):
     w, cfg = world
     sc = w.scene
@@ -147,7 +203,7 @@ def test_controller_rejects_bad_frames():
            ({"depth": np.where(np.eye(424, 512) > 0, np.nan, 0.8).astype(np.float32)}, ValueError, "NaN/inf"),
            ({"depth": np.full((424, 512), -1.0, np.float32)}, ValueError, "negative"),
            ({"extrinsics": np.eye(3)}, ValueError, "extrinsics"),
-           ({"grippers_closed": np.array([0, 0])}, ValueError, "presenting hand")]
+           ({"grippers_closed": np.array([0, 0])}, ValueError, "neither gripper")]
     for change, exc, msg in bad:
         with pytest.raises(exc, match=msg):
             check_observation({**good, **change})

@@ -4,6 +4,11 @@ method: own              # perception in the loop: own | fused | local | global 
 path_points: ${world.env.path_points}
 rotate_deg: 180.0        # Rotate: a backward fold turns into a forward one seen from the other face
 max_rotations: 2         # consecutive Rotates before a Shake instead
+recover: regrasp         # regrasp | shake: what follows a Shake that led to no grasp, and a failed
+                         # unfold (seed 003 shakes; see policy.py's docstring for why regrasp)
+max_shakes: 1            # Shakes without a grasp in between before recover
+regrasp:
+  side: 0.12             # m: the lifted lowest point is held this far beside the presenting hand
 corners:                 # corner analysis (src/unfolding/corners.py)
   close_px: 2            # morphological closing of the depth-band silhouette (sensor dropouts)
   min_cloth_px: 200      # fewer silhouette pixels than this: no cloth in view
@@ -21,6 +26,9 @@ corners:                 # corner analysis (src/unfolding/corners.py)
   simplify_px: 3.0       # Douglas-Peucker tolerance of the followed edge
   corner_angle_deg: 40.0 # a turn this sharp along the followed hem is the visible corner
   min_segment_px: 6      # segments shorter than this do not make a corner
+  diagonal_px: 10        # no grasp within this of the silhouette's lowest point (the corner diagonal
+                         # to the held one: within 2.1 px in 99 % of frames, never an adjacent
+                         # corner within 12 px) or of the presenting gripper (the held corner)
   junction_px: 3         # a followed hem ending this close to a non-physical edge runs under it
 grasp:
   depth_window_px: 3     # depth of the target: a low percentile of the cloth pixels within this
@@ -39,3 +47,5 @@ verify:                  # after Unfold, from the frame: done, or release and st
   min_fill: 0.85         # silhouette area / its minimum-area rectangle
   min_physical: 0.7      # fraction of outline edge pixels classified physical
   gripper_margin_px: 3   # the silhouette above the line through the held points (grippers) is cut
+  corner_rows_px: 25     # a held corner: within this many rows below a hand, the cloth reaches
+  max_overhang_px: 14    # at most this far outward past the hand's column (null = not checked)

@@ -164,16 +164,22 @@ class World:
         does not follow the grippers."""
         return orbit_pose(self.cam_cfg, np.asarray(self.cfg["hang_point"], float)[:2], azimuth_offset_deg)
 
+    def holder(self) -> int:
+        """The arm that presents the cloth: HOLDER, unless only the other arm holds it (after a
+        planner's regrasp the hands swap roles)."""
+        rb = self.robot
+        return FREE if rb.holding(FREE) and not rb.holding(HOLDER) else HOLDER
+
     def z_ee(self, T_wc: np.ndarray) -> float:
         """Depth of the holding gripper in the camera frame (centre of seed 003's depth filter)."""
-        return float((self.robot.pos(HOLDER) - T_wc[:3, 3]) @ T_wc[:3, 2])
+        return float((self.robot.pos(self.holder()) - T_wc[:3, 3]) @ T_wc[:3, 2])
 
     def ground_truth(self, T_wc: np.ndarray, depth_true: np.ndarray | None = None) -> dict:
         """Scoring only: lateral-point states, corner pixels and visibility from pose T_wc."""
         if depth_true is None:
             self.camera.set_pose(T_wc, self.scene.data)
             depth_true = self.camera.render_depth(self.scene.data)
-        return lateral_states(self.scene, self.robot.held[HOLDER], self.camera.K, T_wc, depth_true,
+        return lateral_states(self.scene, self.robot.held[self.holder()], self.camera.K, T_wc, depth_true,
                               self.cfg["states"])
 
     def render(self, T_wc: np.ndarray, rng: np.random.Generator, with_labels: bool = True) -> dict:

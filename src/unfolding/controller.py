@@ -15,7 +15,7 @@ import numpy as np
 from edgenet.pipeline import z_ee_from
 
 from .corners import PHYSICAL
-from .policy import HOLDER, Decision, FoldingPolicy
+from .policy import Decision, FoldingPolicy
 
 # the ONNX models each perception method needs
 NEEDS = {"own": ("own",), "fused": ("local", "global"), "local": ("local",), "global": ("global",)}
@@ -49,9 +49,9 @@ def check_observation(obs: dict) -> dict:
     gc = np.asarray(obs["grippers_closed"]).reshape(-1)
     if gc.shape != (2,):
         raise ValueError(f"grippers_closed must hold 2 flags, got {gc.shape}")
-    if not gc[HOLDER]:
-        raise ValueError("gripper 0 (the presenting hand) holds nothing: the planner starts from the "
-                         "initial position, the cloth hanging from gripper 0")
+    if not gc.any():
+        raise ValueError("neither gripper holds the cloth: the planner starts from the initial position, "
+                         "the cloth hanging from gripper 0")
     return obs
 
 
@@ -81,7 +81,7 @@ class Controller:
         self.policy.reset()
 
     def edges(self, obs, **_):
-        r = self.perception.predict(obs["depth"], z_ee_from(obs["extrinsics"], obs["gripper_poses"][HOLDER]),
+        r = self.perception.predict(obs["depth"], z_ee_from(obs["extrinsics"], obs["gripper_poses"][self.policy.holder]),
                                     self.method)
         return r.rows, r.cols, r.prob
 

@@ -208,7 +208,34 @@ def _first_turn(path: list, cfg):
     return None
 
 
-def analyse(depth: np.ndarray, z_ee: float, gamma: float, vd_rows, vd_cols, prob, cfg) -> dict:
+def lowest_point(mask: np.ndarray) -> tuple:
+    """(col, row) of the silhouette's lowest pixel (the middle one of a flat bottom). A towel
+    hanging from one corner hangs along its diagonal, so this is the corner diagonal to the held
+    one: measured on data/paper_train_s0 (160 frames), within 2.1 px of it in 99 % of frames, and
+    an adjacent corner was never within 12 px of it (scripts/lowest_point.py)."""
+    rr, cc = np.nonzero(mask)
+    low = cc[rr == rr.max()]
+    return int(np.median(low)), int(rr.max())
+
+
+def corner_tip(contour: np.ndarray, px, centre, radius: float) -> tuple:
+    """(col, row) of the outline point within radius of px that sticks out farthest from the
+    silhouette's centre: the tip where a real corner's two hems meet. The lateral point is only
+    the extreme column, a few pixels up or down a hem from the tip (on 7 real corners of training
+    towel frames: 2.4 px from the mesh's corner on average, the tip 1.4 px)."""
+    near = contour[np.hypot(contour[:, 0] - px[0], contour[:, 1] - px[1]) <= radius]
+    if not len(near):
+        return tuple(px)
+    k = int(np.argmax(np.hypot(near[:, 0] - centre[0], near[:, 1] - centre[1])))
+    return int(near[k, 0]), int(near[k, 1])
+
+
+def _near(p, q, r: float) -> bool:
+    return q is not None and float(np.hypot(p[0] - q[0], p[1] - q[1])) <= r
+
+
+def analyse(depth: np.ndarray, z_ee: float, gamma: float, vd_rows, vd_cols, prob, cfg,
+            held_px=None) -> dict:
     """Folding pattern of one frame: {"left": Lateral, "right": Lateral, "mask": silhouette}.
 
     A lateral point with two edges leaving it, both physical, is a real corner (where they meet at
@@ -218,7 +245,11 @@ def analyse(depth: np.ndarray, z_ee: float, gamma: float, vd_rows, vd_cols, prob
     For a forward fold the physical edge that runs into the cloth is followed: where it turns (a
     hem corner) or simply ends, the real corner is visible there; where it ends against a
     non-physical edge (it runs under a fold), the corner is hidden and that edge is the path for
-    Follow-Edge. Anything else is unknown."""
+    Follow-Edge. Anything else is unknown.
+
+    Two corners are never the one to grasp: the lowest point of the silhouette (the corner
+    diagonal to the held one) and the held corner at held_px (the presenting gripper's pixel).
+    A hem whose first turn is one of them is followed the other way from the lateral point."""
     mask = silhouette(depth, z_ee, gamma, int(cfg["close_px"]))
     out = {"mask": mask}
     if mask.sum() < cfg["min_cloth_px"]:
@@ -229,6 +260,18 @@ def analyse(depth: np.ndarray, z_ee: float, gamma: float, vd_rows, vd_cols, prob
     cmask = outline_band(contour, mask.shape, cfg["contour_px"])
     rows, cols = np.asarray(vd_rows), np.asarray(vd_cols)
     prob = np.asarray(prob, np.float32)
+    low = lowest_point(mask)
+    R = float(cfg["diagonal_px"])
+    rr_, cc_ = np.nonzero(mask)
+    centre = (float(cc_.mean()), float(rr_.mean()))
+
+    def excluded(p) -> str:
+        if _near(p, low, R):
+            return "the lowest point (the corner diagonal to the held one)"
+        if _near(p, held_px, R):
+            return "the held corner"
+        return ""
+
     phys = np.zeros(mask.shape, bool)
     phys[rows[prob > cfg["threshold"]], cols[prob > cfg["threshold"]]] = True
     nonphys = np.zeros(mask.shape, bool)
@@ -244,18 +287,32 @@ def analyse(depth: np.ndarray, z_ee: float, gamma: float, vd_rows, vd_cols, prob
                 dirs = [d / (np.linalg.norm(d) + 1e-9) for d in dirs]
                 angle = float(np.degrees(np.arccos(np.clip(dirs[0] @ dirs[1], -1, 1))))
                 if angle < cfg["straight_deg"]:
-                    lat.state, lat.corner, lat.reason = REAL_CORNER, px, f"two physical edges at {angle:.0f} deg"
+                    bad = excluded(px)
+                    if bad:
+                        lat.reason = f"two physical edges at {angle:.0f} deg, but at {bad}"
+                    else:
+                        lat.state, lat.corner = REAL_CORNER, corner_tip(contour, px, centre, cfg["ring_px"])
+                        lat.reason = f"two physical edges at {angle:.0f} deg"
                     continue
-                # the point lies on a straight run of hem: the corner is further down that hem
-                low = max(range(2), key=lambda k: dirs[k][1])
-                path = _trace(br[low], px, phys, cmask, cfg)
-                turn = _first_turn(path, cfg) if len(path) >= 2 else None
-                if turn is None:
-                    lat.reason = f"straight physical edge ({angle:.0f} deg) without a corner below"
-                    continue
-                lat.state, lat.corner = FORWARD_VISIBLE, turn
-                lat.path = path[: path.index(turn) + 1]
-                lat.reason = f"straight physical edge ({angle:.0f} deg), corner further down the hem"
+                # the point lies on a straight run of hem: its corner is further along that hem,
+                # down it first; a hem that leads to an excluded corner is followed the other way
+                order = sorted(range(2), key=lambda k: -dirs[k][1])
+                why = "without a corner"
+                for k in order:
+                    path = _trace(br[k], px, phys, cmask, cfg)
+                    turn = _first_turn(path, cfg) if len(path) >= 2 else None
+                    if turn is None:
+                        continue
+                    bad = excluded(turn)
+                    if bad:
+                        why = "leading to " + bad
+                        continue
+                    lat.state, lat.corner = FORWARD_VISIBLE, turn
+                    lat.path = path[: path.index(turn) + 1]
+                    lat.reason = f"straight physical edge ({angle:.0f} deg), corner further along the hem"
+                    break
+                else:
+                    lat.reason = f"straight physical edge ({angle:.0f} deg) {why}"
             else:
                 lat.state, lat.reason = BACKWARD, "two edges, not both physical"
         elif n >= 3:
@@ -272,7 +329,10 @@ def analyse(depth: np.ndarray, z_ee: float, gamma: float, vd_rows, vd_cols, prob
             r0, r1 = max(end[1] - cfg["junction_px"], 0), end[1] + cfg["junction_px"] + 1
             c0, c1 = max(end[0] - cfg["junction_px"], 0), end[0] + cfg["junction_px"] + 1
             under = bool(nonphys[r0:r1, c0:c1].any())
-            if turn is not None:
+            bad = excluded(turn if turn is not None else end)
+            if bad and (turn is not None or not under):
+                lat.reason = f"{n} edges, the inner hem leads to {bad}"
+            elif turn is not None:
                 lat.state, lat.corner, lat.reason = FORWARD_VISIBLE, turn, f"{n} edges, inner hem turns at a corner"
                 lat.path = path[: path.index(turn) + 1]
             elif not under:

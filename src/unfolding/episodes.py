@@ -34,7 +34,7 @@ def draw(obs, decision, edges, size: int = 200) -> np.ndarray:
     import cv2
 
     d = obs["depth"]
-    z = z_ee_from(obs["extrinsics"], obs["gripper_poses"][0])
+    z = z_ee_from(obs["extrinsics"], obs["gripper_poses"][0 if obs["grippers_closed"][0] else 1])
     img = np.zeros(d.shape + (3,), np.uint8)
     band = (d > 0) & (np.abs(d - z) < 0.35)
     g = np.clip(255 - (d - z + 0.35) / 0.7 * 200, 40, 255).astype(np.uint8)

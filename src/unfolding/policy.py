@@ -15,6 +15,13 @@ initial position holds a corner in it), arm 1 is the free hand.
   verify   -> the spread cloth's outline is hem (physical) and its silhouette fills its rotated
               box: done. Otherwise release the free hand, shake, and start again (seed 003),
               trying the other lateral point first on the next analysis.
+  regrasp  -> (recover: regrasp, this project's addition) where the paper would Shake a second
+              time without a grasp in between, or start again after a failed unfold: the free
+              hand grasps the silhouette's lowest point (the corner diagonal to the held one),
+              lifts it level with the presenting hand, the presenting hand releases and leaves
+              the view, and the new holder takes the presenting position. The hands swap roles.
+              In simulation a vertical shake returns a hanging towel to the same rest shape, so
+              shaking again repeats the same frames; hanging it from the other corner does not.
 """
 from __future__ import annotations
 
@@ -28,10 +35,11 @@ from clothsim.env import ACTIONS
 from clothsim.states import BACKWARD, FORWARD_HIDDEN, FORWARD_VISIBLE, REAL_CORNER, UNKNOWN
 from edgenet.pipeline import z_ee_from
 
-from .corners import analyse, outline, outline_band, silhouette
+from .corners import analyse, lowest_point, outline, outline_band, silhouette
 
-HOLDER, FREE = 0, 1
+HOLDER, FREE = 0, 1      # the hands' roles at the initial position; a regrasp swaps them
 PRIORITY = (REAL_CORNER, FORWARD_VISIBLE, FORWARD_HIDDEN, BACKWARD, UNKNOWN)
+ACTIONABLE = (REAL_CORNER, FORWARD_VISIBLE, FORWARD_HIDDEN)   # patterns that lead to a grasp
 
 
 @dataclass
@@ -78,6 +86,9 @@ class FoldingPolicy:
         self.acted_side = None   # the lateral point of the last grasp / follow-edge
         self.avoid_side = None   # after a failed unfold: try the other lateral point first
         self.misses = 0          # consecutive grasps that found no cloth
+        self.shakes = 0          # Shakes since the last grasp or regrasp
+        self.holder, self.free = HOLDER, FREE
+        self.present = None      # the presenting hand's position (where a regrasp puts the new holder)
 
     # --- geometry ------------------------------------------------------------------------------
     def to_world(self, px, obs, mask) -> np.ndarray:
@@ -113,19 +124,24 @@ class FoldingPolicy:
         """edges: (rows, cols, P(physical)) of the frame's edge pixels V_d."""
         closed = np.asarray(obs["grippers_closed"]).astype(bool)
         n_path = int(self.cfg["path_points"])
-        z_ee = z_ee_from(obs["extrinsics"], obs["gripper_poses"][HOLDER])
-        if self.phase in ("spread", "unfold", "verify") and not closed[FREE]:
+        H, F = self.holder, self.free
+        if self.present is None:
+            self.present = obs["gripper_poses"][H][:3].astype(float).copy()
+        if self.phase.startswith("regrasp"):
+            return self._regrasp(obs, closed, n_path)
+        z_ee = z_ee_from(obs["extrinsics"], obs["gripper_poses"][H])
+        if self.phase in ("spread", "unfold", "verify") and not closed[F]:
             self.phase = "retreat"          # the free hand lost the cloth
         if self.phase == "grasp_check":
-            self.phase = "spread" if closed[FREE] else "analyse"
-            self.misses = 0 if closed[FREE] else self.misses + 1
-            if not closed[FREE]:
+            self.phase = "spread" if closed[F] else "analyse"
+            self.misses = 0 if closed[F] else self.misses + 1
+            if not closed[F]:
                 return self._retreat(obs, n_path, "analyse", "the grasp found no cloth: free hand out of view")
         if self.phase == "retreat":
             return self._retreat(obs, n_path, "analyse", "free hand out of view")
-        if self.phase == "analyse" and closed[FREE]:
+        if self.phase == "analyse" and closed[F]:
             self.phase = "retreat"
-            return Decision(_action("release", FREE, n_path), "release", "analyse", note="free hand must be empty")
+            return Decision(_action("release", F, n_path), "release", "analyse", note="free hand must be empty")
 
         if self.phase == "spread":
             h, f, across = self._across(obs)
@@ -133,45 +149,51 @@ class FoldingPolicy:
             target = h + across * dist
             target[2] = h[2]
             self.phase = "unfold"
-            return Decision(_action("move", FREE, n_path, path=np.repeat(target[None], n_path, 0)), "move", "spread",
+            return Decision(_action("move", F, n_path, path=np.repeat(target[None], n_path, 0)), "move", "spread",
                             note="free hand level with the presenting hand")
         if self.phase == "unfold":
             self.phase = "verify"
-            return Decision(_action("unfold", FREE, n_path), "unfold", "unfold")
+            return Decision(_action("unfold", F, n_path), "unfold", "unfold")
         if self.phase == "verify":
             ok, why = self.verify(obs, edges, z_ee)
             if ok:
                 return Decision(None, "done", "verify", note=why)
             self.avoid_side = self.acted_side if self.avoid_side != self.acted_side else None
             self.phase = "restart"
-            return Decision(_action("release", FREE, n_path), "release", "verify", note="not unfolded: " + why)
+            return Decision(_action("release", F, n_path), "release", "verify", note="not unfolded: " + why)
         if self.phase == "restart":
             return self._retreat(obs, n_path, "restart_shake", "free hand out of view")
         if self.phase == "restart_shake":
+            if self.cfg["recover"] == "regrasp":
+                return self._regrasp(obs, closed, n_path, start=True, note="start again from the other corner")
             self.phase = "analyse"
             self.rotations = 0
-            return Decision(_action("shake", HOLDER, n_path), "shake", "restart")
+            return self._shake(obs, n_path, "restart")
 
         # analyse
         rows, cols, prob = edges
-        a = analyse(obs["depth"], z_ee, self.gamma, rows, cols, prob, self.cfg["corners"])
+        gpx = self._gripper_pixels(obs)[H]
+        a = analyse(obs["depth"], z_ee, self.gamma, rows, cols, prob, self.cfg["corners"], held_px=gpx)
         mask = a["mask"]
-        gx = float(self._gripper_pixels(obs)[HOLDER, 0])
+        gx = float(gpx[0])
         cand = [a[s] for s in ("left", "right")]
-        cand.sort(key=lambda l: (l.side == self.avoid_side, PRIORITY.index(l.state), -abs(l.pixel[0] - gx)))
+        # a side to act on beats one to rotate or shake for; among those, the side whose grasp
+        # just failed to unfold comes second; then the pattern's priority, then the farther point
+        cand.sort(key=lambda l: (l.state not in ACTIONABLE, l.side == self.avoid_side, PRIORITY.index(l.state),
+                                 -abs(l.pixel[0] - gx)))
         best = cand[0]
         g = self.cfg["grasp"]
         if self.misses >= int(g["max_misses"]):
             self.misses = 0
-            return Decision(_action("shake", HOLDER, n_path), "shake", "analyse", a, best.side, [best.pixel],
-                            f"{g['max_misses']} grasps in a row found no cloth")
+            return self._shake(obs, n_path, "analyse", a, best, f"{g['max_misses']} grasps in a row found no cloth")
         inward = int(g["inward_px"]) * (1 + self.misses)   # each miss aims further into the cloth
-        if best.state in (REAL_CORNER, FORWARD_VISIBLE, FORWARD_HIDDEN):
+        if best.state in ACTIONABLE:
             self.acted_side = best.side
+            self.shakes = 0
         if best.state in (REAL_CORNER, FORWARD_VISIBLE):
             px = self.inward(best.corner, mask, inward)
             self.phase = "grasp_check"
-            return Decision(_action("grasp", FREE, n_path, target=self.to_world(px, obs, mask)), "grasp", "analyse",
+            return Decision(_action("grasp", F, n_path, target=self.to_world(px, obs, mask)), "grasp", "analyse",
                             a, best.side, [px], best.reason)
         if best.state == FORWARD_HIDDEN:
             path = np.asarray(best.path, float)
@@ -183,15 +205,69 @@ class FoldingPolicy:
             pts = [self.inward(p, mask, inward) for p in pts]
             world = np.stack([self.to_world(p, obs, mask) for p in pts])
             self.phase = "grasp_check"
-            return Decision(_action("follow_edge", FREE, n_path, path=world), "follow_edge", "analyse", a, best.side,
+            return Decision(_action("follow_edge", F, n_path, path=world), "follow_edge", "analyse", a, best.side,
                             pts, best.reason)
         if best.state == BACKWARD and self.rotations < int(self.cfg["max_rotations"]):
             self.rotations += 1
-            return Decision(_action("rotate", HOLDER, n_path, angle=np.radians(float(self.cfg["rotate_deg"]))),
+            return Decision(_action("rotate", H, n_path, angle=np.radians(float(self.cfg["rotate_deg"]))),
                             "rotate", "analyse", a, best.side, [best.pixel], best.reason)
         self.rotations = 0
-        return Decision(_action("shake", HOLDER, n_path), "shake", "analyse", a, best.side, [best.pixel],
-                        best.reason or "no pattern")
+        return self._shake(obs, n_path, "analyse", a, best, best.reason or "no pattern")
+
+    def _shake(self, obs, n_path: int, phase: str, analysis=None, lat=None, note: str = "") -> Decision:
+        """Shake, or (recover: regrasp) hang the towel from the other corner when the last Shake
+        did not lead to a grasp: shaking again would show the same frames."""
+        side, px = (lat.side, [lat.pixel]) if lat is not None else (None, [])
+        if self.cfg["recover"] == "regrasp" and self.shakes >= int(self.cfg["max_shakes"]) and analysis is not None:
+            self.shakes = 0
+            return self._regrasp_start(obs, analysis, n_path, note + "; shaken already: regrasp the lowest point")
+        self.shakes += 1
+        return Decision(_action("shake", self.holder, n_path), "shake", phase, analysis, side, px, note)
+
+    def _regrasp_start(self, obs, analysis, n_path: int, note: str) -> Decision:
+        mask = analysis["mask"]
+        if mask.sum() < self.cfg["corners"]["min_cloth_px"]:
+            return Decision(_action("shake", self.holder, n_path), "shake", "analyse", analysis, note="no cloth to regrasp")
+        px = self.inward(lowest_point(mask), mask, int(self.cfg["grasp"]["inward_px"]))
+        self.phase = "regrasp_check"
+        self.rotations = 0
+        return Decision(_action("grasp", self.free, n_path, target=self.to_world(px, obs, mask)), "grasp",
+                        "regrasp", analysis if "left" in analysis else None, None, [px], note)
+
+    def _regrasp(self, obs, closed, n_path: int, start: bool = False, note: str = "") -> Decision:
+        """The phases of a regrasp (see the module docstring), one Env action each."""
+        H, F = self.holder, self.free
+        if start:   # from a frame with the free hand out of view: find the lowest point
+            mask = silhouette(obs["depth"], z_ee_from(obs["extrinsics"], obs["gripper_poses"][H]), self.gamma,
+                              int(self.cfg["corners"]["close_px"]))
+            return self._regrasp_start(obs, {"mask": mask}, n_path, note)
+        if self.phase == "regrasp_check":
+            if not closed[F]:
+                self.misses += 1
+                return self._retreat(obs, n_path, "analyse", "the regrasp found no cloth: free hand out of view")
+            h, _, across = self._across(obs)
+            target = h + across * float(self.cfg["regrasp"]["side"])
+            self.phase = "regrasp_release"
+            return Decision(_action("move", F, n_path, path=np.repeat(target[None], n_path, 0)), "move", "regrasp",
+                            note="lowest point lifted level with the presenting hand")
+        if self.phase == "regrasp_release":
+            self.phase = "regrasp_retreat"
+            self.holder, self.free = F, H     # the hands swap roles
+            return Decision(_action("release", H, n_path), "release", "regrasp", note="the presenting hand lets go")
+        if self.phase == "regrasp_retreat":
+            # here H holds the towel (the new holder) and F is the open, old presenting hand
+            r = self.cfg["retreat"]
+            f = obs["gripper_poses"][F][:3].astype(float)
+            _, _, across = self._across(obs)
+            target = f + across * float(r["side"]) + np.array([0.0, 0.0, float(r["up"])])
+            self.phase = "regrasp_center"
+            return Decision(_action("move", F, n_path, path=np.repeat(target[None], n_path, 0)), "move", "regrasp",
+                            note="the old presenting hand leaves the view")
+        self.phase = "analyse"
+        self.misses = self.rotations = self.shakes = 0
+        self.avoid_side = None
+        return Decision(_action("move", H, n_path, path=np.repeat(self.present[None], n_path, 0)), "move", "regrasp",
+                        note="the new holder takes the presenting position")
 
     def _retreat(self, obs, n_path: int, then: str, note: str) -> Decision:
         """Move the open free hand up and sideways, out of the camera's view, so that its body
@@ -200,14 +276,14 @@ class FoldingPolicy:
         h, _, across = self._across(obs)
         target = h + across * float(r["side"]) + np.array([0.0, 0.0, float(r["up"])])
         self.phase = then
-        return Decision(_action("move", FREE, n_path, path=np.repeat(target[None], n_path, 0)), "move", "retreat",
+        return Decision(_action("move", self.free, n_path, path=np.repeat(target[None], n_path, 0)), "move", "retreat",
                         note=note)
 
-    @staticmethod
-    def _across(obs):
+    def _across(self, obs):
         """Presenting and free hand positions, and the horizontal unit vector across the camera's
         view that points from the presenting hand toward the free hand's side."""
-        h, f = obs["gripper_poses"][HOLDER][:3].astype(float), obs["gripper_poses"][FREE][:3].astype(float)
+        h = obs["gripper_poses"][self.holder][:3].astype(float)
+        f = obs["gripper_poses"][self.free][:3].astype(float)
         ex = obs["extrinsics"][:3, 0].astype(float).copy()
         ex[2] = 0
         ex /= np.linalg.norm(ex)
@@ -243,5 +319,16 @@ class FoldingPolicy:
         rows, cols, prob = edges
         on = outline_band(contour, mask.shape, self.cfg["corners"]["contour_px"])[rows, cols]
         phys = float((prob[on] > self.cfg["corners"]["threshold"]).mean()) if on.any() else 0.0
-        ok = fill >= v["min_fill"] and phys >= v["min_physical"]
-        return ok, f"fill {fill:.2f} (>= {v['min_fill']}), outline physical {phys:.2f} (>= {v['min_physical']})"
+        # a hand that holds the hem short of its corner leaves the corner's flap hanging beside it:
+        # the cloth reaches outward past that hand just below it
+        over = []
+        for arm in (0, 1):
+            sign = 1.0 if gu[arm] >= gu[1 - arm] else -1.0
+            r0 = int(np.ceil(gv[arm]))
+            band = mask[max(r0, 0):max(r0 + int(v["corner_rows_px"]), 0)]
+            cs = np.nonzero(band.any(0))[0]
+            over.append(float(max(sign * (cs - gu[arm]))) if len(cs) else 0.0)
+        lim = v.get("max_overhang_px")
+        ok = fill >= v["min_fill"] and phys >= v["min_physical"] and (lim is None or max(over) <= float(lim))
+        return ok, (f"fill {fill:.2f} (>= {v['min_fill']}), outline physical {phys:.2f} (>= {v['min_physical']}), "
+                    f"overhang {over[0]:.0f}/{over[1]:.0f} px (<= {lim})")
