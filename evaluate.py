@@ -21,7 +21,12 @@ def main(cfg: DictConfig) -> None:
     if "table3" in stages:
         from edgenet.evaluation import run_perception
 
-        run_perception(cfg)
+        extra = {}
+        if cfg.models.get("forest_edges"):
+            from forests.towel import ForestEdges
+
+            extra["forest"] = ForestEdges.load(cfg.models.forest_edges).probabilities
+        run_perception(cfg, extra=extra)
     if "episodes" in stages:
         from unfolding.protocol import run_episodes
 

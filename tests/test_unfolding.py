@@ -167,6 +167,38 @@ def test_regrasp_hangs_the_towel_from_the_diagonal_corner_and_swaps_the_hands(wo
     check_observation(obs)                                              # only the new holder closed: fine
 
 
+class _FakeHough:
+    """Stands in for forests.towel.HoughCorner: a fixed answer per side."""
+
+    def __init__(self, answers):
+        self.answers = answers
+
+    def predict(self, depth, z_ee, side):
+        p, rc = self.answers[side]
+        return p, rc, None
+
+
+def test_hough_planner_grasps_a_seen_corner_turns_otherwise_and_restarts_after_a_full_turn(world, eval_cfg):
+    from unfolding.hough import HoughPolicy
+
+    w, cfg = world
+    obs, _, gt, _ = _frame(w, cfg, _diamond(w))
+    pc, gamma = eval_cfg["policy"], cfg["world"]["labels"]["gamma"]
+    u, v = gt["corner_pixels"][1]
+    seen = HoughPolicy(pc, gamma, _FakeHough({"left": (0.9, (v, u)), "right": (0.2, (0.0, 0.0))}))
+    d = seen.act(obs, None)
+    assert d.name == "grasp" and d.action["arm"] == 1 and d.side == "left"
+    err = np.linalg.norm(d.action["target"] - w.scene.verts[w.scene.corners[1]])
+    assert err < cfg["world"]["robot"]["grasp_radius"], err
+    hidden = HoughPolicy(pc, gamma, _FakeHough({s: (0.1, (0.0, 0.0)) for s in ("left", "right")}))
+    n = int(pc["hough"]["max_turn_deg"] // pc["hough"]["rotate_deg"])
+    for _ in range(n):
+        d = hidden.act(obs, None)
+        assert d.name == "rotate" and d.action["angle"][0] == pytest.approx(np.radians(pc["hough"]["rotate_deg"]))
+    d = hidden.act(obs, None)                     # a full turn without seeing it: regrasp the lowest point
+    assert d.name == "grasp" and d.phase == "regrasp"
+
+
 def test_outcome_scores_coverage_and_adjacent_corners(world):
     w, cfg = world
     sc = w.scene
@@ -221,6 +253,21 @@ def test_controller_needs_its_models(tmp_path, eval_cfg):
            "gripper_poses": np.zeros((2, 7)), "grippers_closed": np.array([1, 0])}
     with pytest.raises(ValueError, match="needs labels"):
         ctl.act(obs)
+
+
+def test_cached_attempts_are_keyed_by_config_and_models(tmp_path, eval_cfg):
+    from unfolding.episodes import fingerprint
+
+    c = dict(eval_cfg)
+    a = fingerprint(c)
+    assert a == fingerprint(dict(eval_cfg))
+    pol = {**c["policy"], "max_rotations": c["policy"]["max_rotations"] + 1}
+    assert fingerprint({**c, "policy": pol}) != a
+    m = tmp_path / "own.onnx"
+    m.write_bytes(b"x")
+    b = fingerprint({**c, "models": {**c["models"], "own": str(m)}})
+    m.write_bytes(b"yy")                       # a retrained model: its cached attempts are stale
+    assert fingerprint({**c, "models": {**c["models"], "own": str(m)}}) != b
 
 
 @pytest.mark.slow

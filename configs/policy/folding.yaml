@@ -49,3 +49,7 @@ verify:                  # after Unfold, from the frame: done, or release and st
   gripper_margin_px: 3   # the silhouette above the line through the held points (grippers) is cut
   corner_rows_px: 25     # a held corner: within this many rows below a hand, the cloth reaches
   max_overhang_px: 14    # at most this far outward past the hand's column (null = not checked)
+hough:                   # method=hough (src/unfolding/hough.py): seed 000's search for the corner
+  rotate_deg: 10.0       # turn when the corner is not seen (seed 000: a = 10 deg)
+  max_turn_deg: 360.0    # after a full turn without a grasp: restart by regrasping the lowest point
+  visible_threshold: 0.5 # the Hough forest's P(visible) at or above which the corner is grasped

@@ -43,12 +43,16 @@ def summary(c: dict) -> dict:
     return out
 
 
-def frame_probabilities(pipeline, frames: Frames, methods, progress=True, desc="frames"):
-    """Per frame: (truth at V_d from labels_exact, truth from painted labels, {method: P})."""
+def frame_probabilities(pipeline, frames: Frames, methods, progress=True, desc="frames", extra=None):
+    """Per frame: (truth at V_d from labels_exact, truth from painted labels, {method: P}).
+    extra: {name: f(depth, V_d) -> P(physical) in np.nonzero(V_d) order}, classifiers from
+    outside edgenet (the forest baselines) scored on the same pixels."""
     out = []
     for i in tqdm(range(len(frames)), desc=desc, disable=not progress, leave=False):
         depth = frames.depth_mm[i].astype(np.float32) / 1000.0
         vd, p = pipeline.probabilities(depth, float(frames.z_ee[i]), methods)
+        for name, f in (extra or {}).items():
+            p[name] = np.asarray(f(depth, vd), np.float32)
         r, c = np.nonzero(vd)
         ex, lab = frames.exact[i][r, c], frames.labels[i][r, c]
         if ((ex == 0) | (lab == 0)).any():
@@ -118,7 +122,9 @@ def _fmt(v):
     return "  -  " if v is None or v != v else f"{100 * v:5.1f}"
 
 
-def run_perception(cfg) -> dict:
+def run_perception(cfg, extra: dict | None = None) -> dict:
+    """Table 3. extra: {name: f(depth, V_d) -> P} further classifiers for the table (see
+    frame_probabilities); evaluate.py adds the forest baseline this way."""
     import json
     import logging
     from pathlib import Path
@@ -163,7 +169,7 @@ def run_perception(cfg) -> dict:
         if overlap:
             raise RuntimeError(f"test frames of cloth {key} share configuration seeds with the training data: {sorted(overlap)}")
         fr = load_frames(root, pipe.pp, configurations=cfg.test_configurations)
-        pf = frame_probabilities(pipe, fr, methods, desc=f"cloth {key}")
+        pf = frame_probabilities(pipe, fr, methods, desc=f"cloth {key}", extra=extra)
         res = score_methods(pf, cfg.threshold, beta=cfg.beta)
         if beta_val is not None:
             res["fused_beta_val"] = score_methods(pf, cfg.threshold, beta=beta_val)["fused"]
@@ -179,7 +185,8 @@ def run_perception(cfg) -> dict:
                 p[r, c] = pf[k][2][m] if m in pf[k][2] else fuse(pf[k][2]["local"], pf[k][2]["global"], cfg.beta)
                 save_png(out / f"edges_{key}_{k}_{m}.png", edge_panel(x, vd, p, fr.exact[k], pipe.pp, cfg.threshold))
     paper = cfg.paper_table3
-    names = [m for m in ("local", "global", "fused", "fused_beta_val", "own") if any(m in r for r in results.values())]
+    names = [m for m in ("local", "global", "fused", "fused_beta_val", "own", *(extra or {}))
+             if any(m in r for r in results.values())]
     header = "cloth frames | " + " | ".join(f"{n:>14}" for n in names) + " | paper local | paper local+global"
     lines = ["% correctly classified edge pixels (labels_exact), "
              f"beta = {cfg.beta}" + (f", beta_val = {beta_val}" if beta_val is not None else ""), header]

@@ -18,7 +18,9 @@ from .corners import PHYSICAL
 from .policy import Decision, FoldingPolicy
 
 # the ONNX models each perception method needs
-NEEDS = {"own": ("own",), "fused": ("local", "global"), "local": ("local",), "global": ("global",)}
+NEEDS = {"own": ("own",), "fused": ("local", "global"), "local": ("local",), "global": ("global",),
+         "hough": ("hough_corner",)}
+EDGE_METHODS = ("own", "fused", "local", "global")
 
 
 def check_observation(obs: dict) -> dict:
@@ -62,8 +64,9 @@ class Controller:
                  threads: int | None = None):
         from edgenet.runtime import OnnxPerception
 
-        if method not in NEEDS:
-            raise ValueError(f"method must be one of {sorted(NEEDS)} (or use OracleController), got {method!r}")
+        if method not in EDGE_METHODS:
+            raise ValueError(f"method must be one of {list(EDGE_METHODS)} (or use OracleController / "
+                             f"HoughController), got {method!r}")
         kw = {("global_" if k == "global" else k): models[k] for k in NEEDS[method]}
         self.method = method
         self.perception = OnnxPerception(**kw, beta=beta, threshold=threshold, threads=threads)
@@ -117,3 +120,31 @@ class OracleController(Controller):
             raise ValueError(f"labels shape {labels.shape} differs from the depth frame's {obs['depth'].shape}")
         rows, cols = np.nonzero(labels)
         return rows, cols, (labels[rows, cols] == PHYSICAL).astype(np.float32)
+
+
+class HoughController(Controller):
+    """Seed 000's planner (unfolding.hough.HoughPolicy) over a Hough forest that finds the lateral
+    corner (forests.towel.HoughCorner, written by train.py model=hough_corner)."""
+
+    method = "hough"
+
+    def __init__(self, *, model, policy: dict, gamma: float):
+        from forests.towel import HoughCorner
+
+        from .hough import HoughPolicy
+
+        self.perception = None
+        self.policy = HoughPolicy(dict(policy), gamma, HoughCorner.load(model))
+
+    @classmethod
+    def from_config(cls, cfg, method=None) -> "HoughController":
+        from omegaconf import OmegaConf
+
+        c = OmegaConf.to_container(cfg, resolve=True) if not isinstance(cfg, dict) else cfg
+        path = c["models"].get("hough_corner")
+        if not path:
+            raise ValueError("method 'hough' needs models.hough_corner=<train.py model=hough_corner run>/model.npz")
+        return cls(model=path, policy=c["policy"], gamma=c["world"]["labels"]["gamma"])
+
+    def edges(self, obs, **_):
+        return None

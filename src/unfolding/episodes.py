@@ -39,8 +39,9 @@ def draw(obs, decision, edges, size: int = 200) -> np.ndarray:
     band = (d > 0) & (np.abs(d - z) < 0.35)
     g = np.clip(255 - (d - z + 0.35) / 0.7 * 200, 40, 255).astype(np.uint8)
     img[band] = np.stack([g, g, g], -1)[band]
-    rows, cols, prob = edges
-    img[rows, cols] = np.where((prob > 0.5)[:, None], [[40, 220, 40]], [[230, 40, 40]])
+    if edges is not None:
+        rows, cols, prob = edges
+        img[rows, cols] = np.where((prob > 0.5)[:, None], [[40, 220, 40]], [[230, 40, 40]])
     if decision.analysis is not None:
         for s in ("left", "right"):
             lat = decision.analysis[s]
@@ -129,13 +130,14 @@ def _env(cloth: str):
 
 
 def _controller(method: str):
-    from .controller import Controller, OracleController
+    from .controller import Controller, HoughController, OracleController
 
     key = ("ctl", method)
     if key not in _W:
         c = dict(_W["cfg"])
         c["threads"] = 1
-        _W[key] = OracleController.from_config(c) if method == "oracle" else Controller.from_config(c, method)
+        kind = {"oracle": OracleController, "hough": HoughController}.get(method, Controller)
+        _W[key] = kind.from_config(c, method)
     return _W[key]
 
 
@@ -146,21 +148,53 @@ def _task(task):
     return r
 
 
+def fingerprint(cfg: dict) -> str:
+    """What an attempt's result depends on besides its seed: the world, camera, cloths, policy and
+    model files, and the source of the packages that run it. Cached attempts made under another
+    fingerprint are not reused."""
+    import hashlib
+
+    h = hashlib.sha256()
+    keys = ("world", "camera", "episode_cloths", "policy", "beta", "threshold")
+    h.update(json.dumps({k: cfg.get(k) for k in keys}, sort_keys=True, default=str).encode())
+    from .controller import NEEDS
+
+    used = {k for m in (cfg.get("episodes") or {}).get("methods", NEEDS) for k in NEEDS.get(m, ())}
+    for k, v in sorted((cfg.get("models") or {}).items()):
+        if k in used and v and Path(v).is_file():
+            h.update(f"{k}:{Path(v).stat().st_size}:{Path(v).stat().st_mtime_ns}".encode())
+    root = Path(__file__).resolve().parents[1]
+    files = [*sorted((root / "clothsim").rglob("*.py")), *sorted((root / "unfolding").rglob("*.py")),
+             *(root / "edgenet" / f for f in ("runtime.py", "pipeline.py", "preprocess.py"))]
+    for f in files:
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
 def run_attempts(cfg: dict, tasks: list, workers: int, cache: Path | None = None, desc: str = "attempts") -> list:
     """tasks: (cloth, method, seed, record) tuples. With cache, finished attempts are appended to
-    a JSON-lines file and skipped on a rerun (long protocols resume)."""
+    a JSON-lines file and skipped on a rerun (long protocols resume), when they were made under
+    the same fingerprint (code, config and models)."""
+    import logging
     import multiprocessing as mp
 
     from tqdm import tqdm
 
-    done = {}
+    done, stale = {}, 0
+    fp = fingerprint(cfg)
     if cache is not None and cache.exists():
         for line in cache.read_text().splitlines():
             try:
                 r = json.loads(line)
             except json.JSONDecodeError:
                 continue  # a line cut by an interrupted run
+            if r.get("fingerprint") != fp:
+                stale += 1
+                continue
             done[(r["cloth"], r["method"], r["seed"])] = r
+        if stale:
+            logging.getLogger(__name__).warning(
+                "%s: %d cached attempts were made by other code, config or models: ignored", cache, stale)
     todo = [t for t in tasks if (t[0], t[1], t[2]) not in done or t[3]]
     results = [done[(t[0], t[1], t[2])] for t in tasks if (t[0], t[1], t[2]) in done and not t[3]]
     if todo:
@@ -169,6 +203,7 @@ def run_attempts(cfg: dict, tasks: list, workers: int, cache: Path | None = None
         try:
             with ctx.Pool(max(1, int(workers)), initializer=_worker_init, initargs=(cfg,)) as pool:
                 for r in tqdm(pool.imap_unordered(_task, todo), total=len(todo), desc=desc):
+                    r["fingerprint"] = fp
                     results.append(r)
                     if f is not None:
                         f.write(json.dumps({k: v for k, v in r.items() if k != "frames"}) + "\n")

@@ -121,7 +121,8 @@ class FoldingPolicy:
 
     # --- the selector --------------------------------------------------------------------------
     def act(self, obs: dict, edges) -> Decision:
-        """edges: (rows, cols, P(physical)) of the frame's edge pixels V_d."""
+        """edges: (rows, cols, P(physical)) of the frame's edge pixels V_d (None for planners
+        that use no edge classes)."""
         closed = np.asarray(obs["grippers_closed"]).astype(bool)
         n_path = int(self.cfg["path_points"])
         H, F = self.holder, self.free
@@ -170,7 +171,11 @@ class FoldingPolicy:
             self.rotations = 0
             return self._shake(obs, n_path, "restart")
 
-        # analyse
+        return self._analyse(obs, edges, z_ee, n_path)
+
+    def _analyse(self, obs, edges, z_ee: float, n_path: int) -> Decision:
+        """Seed 003's selector on one frame (the free hand empty and out of view)."""
+        H, F = self.holder, self.free
         rows, cols, prob = edges
         gpx = self._gripper_pixels(obs)[H]
         a = analyse(obs["depth"], z_ee, self.gamma, rows, cols, prob, self.cfg["corners"], held_px=gpx)
@@ -297,7 +302,8 @@ class FoldingPolicy:
 
     def verify(self, obs, edges, z_ee) -> tuple[bool, str]:
         """From the frame: is the cloth spread between the two hands? Its outline must be mostly
-        hem (physical edge pixels) and its silhouette must fill its minimum-area rectangle."""
+        hem (physical edge pixels; skipped when edges is None), its silhouette must fill its
+        minimum-area rectangle, and no flap may hang outward past a hand."""
         v = self.cfg["verify"]
         mask = silhouette(obs["depth"], z_ee, self.gamma, int(self.cfg["corners"]["close_px"]))
         if mask.sum() < self.cfg["corners"]["min_cloth_px"]:
@@ -316,9 +322,12 @@ class FoldingPolicy:
             return False, "no cloth below the grippers"
         contour = outline(mask)
         fill = float(mask.sum() / max(cv2.contourArea(cv2.boxPoints(cv2.minAreaRect(contour.astype(np.float32)))), 1.0))
-        rows, cols, prob = edges
-        on = outline_band(contour, mask.shape, self.cfg["corners"]["contour_px"])[rows, cols]
-        phys = float((prob[on] > self.cfg["corners"]["threshold"]).mean()) if on.any() else 0.0
+        if edges is None:     # a planner without edge classes (hough.py): the shape alone
+            phys = 1.0
+        else:
+            rows, cols, prob = edges
+            on = outline_band(contour, mask.shape, self.cfg["corners"]["contour_px"])[rows, cols]
+            phys = float((prob[on] > self.cfg["corners"]["threshold"]).mean()) if on.any() else 0.0
         # a hand that holds the hem short of its corner leaves the corner's flap hanging beside it:
         # the cloth reaches outward past that hand just below it
         over = []

@@ -81,7 +81,9 @@ def tables(summary: dict, cfg) -> str:
     p2 = cfg["paper_table2"]
     for k, s in summary.items():
         pp = p2.get(s["cloth"])
-        L.append(f"{s['cloth']:>5} {s['method']:>7} | {fmt_rate(s['correct_all_steps'], s['attempts']):>36} | "
+        # a planner that classifies no corners (hough) has no classification to report
+        n_cls = s["attempts"] if s["steps_judged"] else 0
+        L.append(f"{s['cloth']:>5} {s['method']:>7} | {fmt_rate(s['correct_all_steps'], n_cls):>36} | "
                  f"{fmt_rate(s['steps_correct'], s['steps_judged']):>36} | {fmt_rate(s['unfolded'], s['attempts']):>36} | "
                  f"{s['actions_mean']:5.1f}   | {s['hidden_unfolded']:>3}/{s['hidden_attempts']:<3}"
                  f"                | " + (f"{pp['classification']} % / {pp['unfolding']} %" if pp else "-"))
