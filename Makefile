@@ -6,7 +6,7 @@ export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= osmesa
 STAMP := $(VENV)/.installed
 
-.PHONY: reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own evaluate bench-perception plots dataset-size table3
+.PHONY: reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own evaluate bench-perception plots dataset-size table3 bench-forests train-forest-edges train-hough-corner
 
 $(STAMP): pyproject.toml
 	@if ! ldconfig -p | grep -q libOSMesa; then \
@@ -119,6 +119,21 @@ reproduce-fused: $(STAMP)
 
 bench-perception: $(STAMP)
 	$(PY) benchmarks/perception.py
+
+# Random / Hough forests (issue 5): training time per tree against scikit-learn, inference time
+# per frame, peak RAM; writes docs/bench_forests.txt (BENCH_FORESTS=--quick for a short run).
+BENCH_FORESTS ?=
+bench-forests: $(STAMP)
+	$(PY) benchmarks/forests.py $(BENCH_FORESTS)
+
+# Seed 000's forests on the training towel (data/paper_train_s0, generated on first use), paper
+# settings (60 trees, 5000 tests x 70 thresholds); about 10 and 15 min on 2 cores.
+FOREST_THREADS ?= 2
+train-forest-edges: $(STAMP)
+	$(PY) train.py model=forest_edges threads=$(FOREST_THREADS) hydra.run.dir=outputs/runs/forest_edges
+
+train-hough-corner: $(STAMP)
+	$(PY) train.py model=hough_corner threads=$(FOREST_THREADS) hydra.run.dir=outputs/runs/hough_corner
 
 plots: $(STAMP)
 	$(PY) scripts/plot_training.py outputs/runs/local_patch outputs/runs/local_patch_ft outputs/runs/global_fcn outputs/runs/edge_unet outputs/runs/edge_unet_ft outputs/runs/local_patch_scale outputs/runs/edge_unet_scale --out docs/training_curves.png

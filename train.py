@@ -1,4 +1,4 @@
-"""Train an edge classifier: python train.py model=local_patch|global_fcn|edge_unet [overrides].
+"""Train a model: python train.py model=local_patch|global_fcn|edge_unet|forest_edges|hough_corner [overrides].
 
 Sweeps: python train.py -m model.optimizer.lr=1e-3,1e-4   or   -m hparams_search=optuna
 """
@@ -10,7 +10,10 @@ from clothsim.configs import CONFIG_DIR
 
 @hydra.main(config_path=str(CONFIG_DIR), config_name="train", version_base="1.3")
 def main(cfg: DictConfig) -> float | None:
-    from edgenet.training import run
+    if str(cfg.model.get("_target_", "")).startswith("forests."):
+        from forests.training import run  # random / Hough forests: no torch, no Lightning
+    else:
+        from edgenet.training import run
 
     return run(cfg)
 
