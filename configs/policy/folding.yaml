@@ -4,9 +4,9 @@ method: own              # perception in the loop: own | fused | local | global 
 path_points: ${world.env.path_points}
 rotate_deg: 180.0        # Rotate: a backward fold turns into a forward one seen from the other face
 max_rotations: 2         # consecutive Rotates before a Shake instead
-recover: regrasp         # regrasp | shake: what follows a Shake that led to no grasp, and a failed
-                         # unfold (seed 003 shakes; see policy.py's docstring for why regrasp)
-max_shakes: 1            # Shakes without a grasp in between before recover
+recover: regrasp         # regrasp | shake: what follows a Shake that led to no grasp (seed 003
+                         # shakes again; see policy.py's docstring for why regrasp)
+max_shakes: 1            # Shakes without a grasp in between (a restart's Shake counts) before recover
 regrasp:
   side: 0.12             # m: the lifted lowest point is held this far beside the presenting hand
 corners:                 # corner analysis (src/unfolding/corners.py)

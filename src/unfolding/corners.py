@@ -218,18 +218,6 @@ def lowest_point(mask: np.ndarray) -> tuple:
     return int(np.median(low)), int(rr.max())
 
 
-def corner_tip(contour: np.ndarray, px, centre, radius: float) -> tuple:
-    """(col, row) of the outline point within radius of px that sticks out farthest from the
-    silhouette's centre: the tip where a real corner's two hems meet. The lateral point is only
-    the extreme column, a few pixels up or down a hem from the tip (on 7 real corners of training
-    towel frames: 2.4 px from the mesh's corner on average, the tip 1.4 px)."""
-    near = contour[np.hypot(contour[:, 0] - px[0], contour[:, 1] - px[1]) <= radius]
-    if not len(near):
-        return tuple(px)
-    k = int(np.argmax(np.hypot(near[:, 0] - centre[0], near[:, 1] - centre[1])))
-    return int(near[k, 0]), int(near[k, 1])
-
-
 def _near(p, q, r: float) -> bool:
     return q is not None and float(np.hypot(p[0] - q[0], p[1] - q[1])) <= r
 
@@ -262,8 +250,6 @@ def analyse(depth: np.ndarray, z_ee: float, gamma: float, vd_rows, vd_cols, prob
     prob = np.asarray(prob, np.float32)
     low = lowest_point(mask)
     R = float(cfg["diagonal_px"])
-    rr_, cc_ = np.nonzero(mask)
-    centre = (float(cc_.mean()), float(rr_.mean()))
 
     def excluded(p) -> str:
         if _near(p, low, R):
@@ -291,8 +277,7 @@ def analyse(depth: np.ndarray, z_ee: float, gamma: float, vd_rows, vd_cols, prob
                     if bad:
                         lat.reason = f"two physical edges at {angle:.0f} deg, but at {bad}"
                     else:
-                        lat.state, lat.corner = REAL_CORNER, corner_tip(contour, px, centre, cfg["ring_px"])
-                        lat.reason = f"two physical edges at {angle:.0f} deg"
+                        lat.state, lat.corner, lat.reason = REAL_CORNER, px, f"two physical edges at {angle:.0f} deg"
                     continue
                 # the point lies on a straight run of hem: its corner is further along that hem,
                 # down it first; a hem that leads to an excluded corner is followed the other way

@@ -51,6 +51,6 @@ class HoughPolicy(FoldingPolicy):
         return Decision(_action("rotate", H, n_path, angle=np.radians(float(h["rotate_deg"]))), "rotate", "analyse",
                         None, side, [], note + ": not visible, turn")
 
-    def _regrasp(self, obs, closed, n_path, start=False, note=""):
+    def _regrasp(self, obs, closed, n_path):
         self.turned = 0.0
-        return super()._regrasp(obs, closed, n_path, start, note)
+        return super()._regrasp(obs, closed, n_path)

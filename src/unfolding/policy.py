@@ -16,7 +16,7 @@ initial position holds a corner in it), arm 1 is the free hand.
               box: done. Otherwise release the free hand, shake, and start again (seed 003),
               trying the other lateral point first on the next analysis.
   regrasp  -> (recover: regrasp, this project's addition) where the paper would Shake a second
-              time without a grasp in between, or start again after a failed unfold: the free
+              time without a grasp in between (a failed unfold's restart Shake counts): the free
               hand grasps the silhouette's lowest point (the corner diagonal to the held one),
               lifts it level with the presenting hand, the presenting hand releases and leaves
               the view, and the new holder takes the presenting position. The hands swap roles.
@@ -165,8 +165,6 @@ class FoldingPolicy:
         if self.phase == "restart":
             return self._retreat(obs, n_path, "restart_shake", "free hand out of view")
         if self.phase == "restart_shake":
-            if self.cfg["recover"] == "regrasp":
-                return self._regrasp(obs, closed, n_path, start=True, note="start again from the other corner")
             self.phase = "analyse"
             self.rotations = 0
             return self._shake(obs, n_path, "restart")
@@ -239,13 +237,9 @@ class FoldingPolicy:
         return Decision(_action("grasp", self.free, n_path, target=self.to_world(px, obs, mask)), "grasp",
                         "regrasp", analysis if "left" in analysis else None, None, [px], note)
 
-    def _regrasp(self, obs, closed, n_path: int, start: bool = False, note: str = "") -> Decision:
+    def _regrasp(self, obs, closed, n_path: int) -> Decision:
         """The phases of a regrasp (see the module docstring), one Env action each."""
         H, F = self.holder, self.free
-        if start:   # from a frame with the free hand out of view: find the lowest point
-            mask = silhouette(obs["depth"], z_ee_from(obs["extrinsics"], obs["gripper_poses"][H]), self.gamma,
-                              int(self.cfg["corners"]["close_px"]))
-            return self._regrasp_start(obs, {"mask": mask}, n_path, note)
         if self.phase == "regrasp_check":
             if not closed[F]:
                 self.misses += 1
