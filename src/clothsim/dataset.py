@@ -25,12 +25,12 @@ def config_path(out, index: int) -> Path:
     return Path(out) / f"cfg_{index:06d}.npz"
 
 
-def write_npz_atomic(path, arrays: dict) -> None:
+def write_npz_atomic(path, arrays: dict, compressed: bool = True) -> None:
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
-            np.savez_compressed(f, **arrays)
+            (np.savez_compressed if compressed else np.savez)(f, **arrays)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)

@@ -233,3 +233,22 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
+
+
+def ensure_dataset(cfg) -> Path:
+    """The dataset a training config names (cfg.dataset_dir), generated first from its world,
+    cloth, camera and data groups when it is missing or incomplete (train.py's recipes)."""
+    from omegaconf import OmegaConf
+
+    out = Path(cfg.dataset_dir)
+    m = out / "manifest.json"
+    if m.exists() and json.loads(m.read_text()).get("complete"):
+        return out
+    gen = OmegaConf.to_container(cfg, resolve=True)
+    gcfg = {k: gen[k] for k in ("world", "cloth", "camera", "data")}
+    gcfg.update(seed=int(cfg.data_seed), workers=int(cfg.generate.workers),
+                max_retries=int(cfg.generate.max_retries))
+    log.info("dataset %s is missing or incomplete: generating it (%s configurations x %s views)",
+             out, cfg.data.configurations, cfg.data.views)
+    generate(gcfg, out)
+    return out

@@ -3,7 +3,6 @@ API), instantiate datamodule / model / callbacks / loggers / trainer from the co
 resume), export the best checkpoint to ONNX, and return the validation metric for sweepers."""
 from __future__ import annotations
 
-import json
 import logging
 from pathlib import Path
 
@@ -11,24 +10,9 @@ import hydra
 import lightning.pytorch as pl
 from omegaconf import DictConfig, OmegaConf
 
+from clothsim.generate import ensure_dataset
+
 log = logging.getLogger(__name__)
-
-
-def ensure_dataset(cfg: DictConfig) -> Path:
-    out = Path(cfg.dataset_dir)
-    m = out / "manifest.json"
-    if m.exists() and json.loads(m.read_text()).get("complete"):
-        return out
-    from clothsim.generate import generate
-
-    gen = OmegaConf.to_container(cfg, resolve=True)
-    gcfg = {k: gen[k] for k in ("world", "cloth", "camera", "data")}
-    gcfg.update(seed=int(cfg.data_seed), workers=int(cfg.generate.workers),
-                max_retries=int(cfg.generate.max_retries))
-    log.info("dataset %s is missing or incomplete: generating it (%s configurations x %s views)",
-             out, cfg.data.configurations, cfg.data.views)
-    generate(gcfg, out)
-    return out
 
 
 def _instantiate_all(node) -> list:

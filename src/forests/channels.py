@@ -9,20 +9,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-
-def check_depth(depth, name: str = "depth") -> np.ndarray:
-    """A depth frame is a finite 2D float array of metres, 0 = missing (same rule as clothsim)."""
-    if not isinstance(depth, np.ndarray):
-        raise TypeError(f"{name} must be a numpy array, got {type(depth).__name__}")
-    if depth.ndim != 2:
-        raise ValueError(f"{name} must be 2D (H, W), got shape {depth.shape}")
-    if depth.dtype.kind != "f":
-        raise TypeError(f"{name} must be float metres (float32/float64), got dtype {depth.dtype}")
-    if not np.isfinite(depth).all():
-        raise ValueError(f"{name} contains NaN or inf; missing pixels must be 0")
-    if (depth < 0).any():
-        raise ValueError(f"{name} contains negative depths; missing pixels must be 0")
-    return depth
+from clothsim.edges import check_depth  # noqa: F401  (the towel models check frames with it too)
 
 
 def _kernel_size(k, name: str) -> int:

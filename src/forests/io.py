@@ -10,12 +10,12 @@ file and what was expected.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 
 import numpy as np
+
+from clothsim.dataset import write_npz_atomic
 
 FORMAT = "forests.model"
 VERSION = 1
@@ -46,17 +46,7 @@ def save_model(path, forest, *, meta: dict | None = None) -> Path:
     arrays = {k: np.asarray(v) for k, v in forest.arrays.items()}
     arrays["meta"] = np.frombuffer(text.encode(), np.uint8)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_npz_atomic(path, arrays, compressed=False)
     return path
 
 

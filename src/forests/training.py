@@ -9,7 +9,6 @@ returns the validation metric named by cfg.optimized_metric (for Hydra sweeps).
 """
 from __future__ import annotations
 
-import json
 import logging
 import math
 import time
@@ -19,6 +18,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from clothsim.dataset import Dataset, write_json_atomic
+from clothsim.generate import ensure_dataset
 
 from . import pixeltests as pt
 from .forest import Forest
@@ -28,24 +28,6 @@ from .towel import ForestEdges, HoughCorner, corner_sample, edge_samples, latera
 log = logging.getLogger(__name__)
 KINDS = ("forest_edges", "hough_corner")
 PHYSICAL, NONPHYSICAL = 1, 2
-
-
-def ensure_dataset(cfg: DictConfig) -> Path:
-    """The configured dataset, generated first when it is missing or incomplete."""
-    out = Path(cfg.dataset_dir)
-    m = out / "manifest.json"
-    if m.exists() and json.loads(m.read_text()).get("complete"):
-        return out
-    from clothsim.generate import generate
-
-    gen = OmegaConf.to_container(cfg, resolve=True)
-    gcfg = {k: gen[k] for k in ("world", "cloth", "camera", "data")}
-    gcfg.update(seed=int(cfg.data_seed), workers=int(cfg.generate.workers),
-                max_retries=int(cfg.generate.max_retries))
-    log.info("dataset %s is missing or incomplete: generating it (%s configurations x %s views)",
-             out, cfg.data.configurations, cfg.data.views)
-    generate(gcfg, out)
-    return out
 
 
 def split_configurations(n: int, val_fraction: float, seed: int) -> tuple[list[int], list[int]]:
