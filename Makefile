@@ -6,7 +6,7 @@ export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= osmesa
 STAMP := $(VENV)/.installed
 
-.PHONY: reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own evaluate bench-perception plots dataset-size table3 bench-forests train-forest-edges train-hough-corner
+.PHONY: reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own evaluate bench-perception plots dataset-size table3 bench-forests train-forest-edges train-hough-corner train-corner-state lateral-accuracy
 
 $(STAMP): pyproject.toml
 	@if ! ldconfig -p | grep -q libOSMesa; then \
@@ -131,6 +131,13 @@ bench-forests: $(STAMP)
 FOREST_THREADS ?= 2
 train-forest-edges: $(STAMP)
 	$(PY) train.py model=forest_edges threads=$(FOREST_THREADS) hydra.run.dir=outputs/runs/forest_edges
+
+train-corner-state: $(STAMP)
+	$(PY) train.py model=corner_state threads=$(TRAIN_THREADS) hydra.run.dir=outputs/runs/corner_state callbacks.progress.refresh_rate=20
+
+lateral-accuracy: $(STAMP)
+	$(PY) scripts/lateral_accuracy.py data/test_a_s1000 data/test_b_s1000 data/test_c_s1000 data/test_d_s1000 \
+	  --state-model outputs/runs/corner_state/model.onnx
 
 train-hough-corner: $(STAMP)
 	$(PY) train.py model=hough_corner threads=$(FOREST_THREADS) hydra.run.dir=outputs/runs/hough_corner

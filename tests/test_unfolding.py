@@ -295,3 +295,40 @@ def test_closed_loop_attempt_is_reproducible_and_resumes_from_its_cache(tmp_path
     assert r2[0]["coverage"] == 0.0            # read from the cache, not simulated again
     s = summarise(r2)["train/oracle"]
     assert s["attempts"] == 1 and s["unfolded"] == int(r["unfolded"])
+
+
+class _StubStates:
+    """Stands in for statenet.CornerStateModel: the same pattern on both sides."""
+
+    def __init__(self, state):
+        self.state = state
+
+    def probabilities(self, depth, z_ee, rows, cols, prob, analysis):
+        p = np.full(5, 0.01, np.float32)
+        p[self.state] = 0.96
+        return {"left": p, "right": p}
+
+
+def test_learned_pattern_replaces_the_geometric_one_and_keeps_its_geometry(world, eval_cfg):
+    w, cfg = world
+    gamma = cfg["world"]["labels"]["gamma"]
+    obs, edges, gt, _ = _frame(w, cfg, _diamond(w))        # two real corners
+    # told both sides fold backward, the planner rotates (the geometric reading would grasp)
+    d = FoldingPolicy(eval_cfg["policy"], gamma, _StubStates(BACKWARD)).act(obs, edges)
+    assert d.name == "rotate" and "learned: folded_backward" in d.analysis["left"].reason
+    assert d.analysis["left"].state == d.analysis["right"].state == BACKWARD
+    # told real corner, it grasps the lateral point, at the corner's 3D position
+    d = FoldingPolicy(eval_cfg["policy"], gamma, _StubStates(REAL_CORNER)).act(obs, edges)
+    assert d.name == "grasp"
+    err = np.linalg.norm(w.scene.verts[w.scene.corners[[1, 3]]] - d.action["target"], axis=1).min()
+    assert err < cfg["world"]["robot"]["grasp_radius"], err
+
+
+def test_learned_pattern_needs_its_model(eval_cfg):
+    from unfolding.controller import state_model
+
+    assert state_model({}, {"pattern": "geometric"}) is None
+    with pytest.raises(ValueError, match="models.corner_state"):
+        state_model({"corner_state": None}, {"pattern": "learned"})
+    with pytest.raises(ValueError, match="geometric' or 'learned"):
+        state_model({}, {"pattern": "magic"})

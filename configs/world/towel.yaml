@@ -37,8 +37,10 @@ initial_position:
   face_jitter: 30.0      # deg: random residual turn after facing
 shape_change:
   probability: 0.85      # chance that the free hand changes the cloth's shape before the views
-  modes: {forward: 1.0, backward: 1.0, curl: 2.0}   # relative weights
+  modes: {forward: 1.0, backward: 1.0, curl: 1.0, cover: 2.0}   # relative weights
   fold_fraction: [0.25, 0.6]  # how far across the sheet the corner is carried (fraction of width)
+  cover_fraction: [0.5, 0.8]  # cover: how far the first corner is carried (fraction of width)
+  cover_margin: 0.06     # m: cover: the second corner is laid this far beyond the first
   drop: [0.05, 0.2]      # m: how far down the carried corner is laid
   depth: 0.08            # m: how far in front of / behind the sheet the corner is carried
   gap: 0.02              # m: distance from the sheet at which the corner is laid down

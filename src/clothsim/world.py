@@ -109,23 +109,43 @@ class World:
 
     def shape_change(self, rng: np.random.Generator) -> str:
         """Seed 003's operators reshaped the towel between rounds of images; here the free hand
-        carries a lateral corner forward, backward or into a curl over the sheet, and lets go."""
+        carries a lateral corner forward, backward or into a curl over the sheet, or folds one
+        corner far across and the other over it ("cover": the first corner ends up hidden under
+        the second flap, in front of the sheet), and lets go."""
         p = self.cfg["shape_change"]
         if rng.random() >= p["probability"]:
             return "none"
-        sc, rb = self.scene, self.robot
-        hc = held_corner(sc, rb.held[HOLDER], self.cfg["states"]["held_corner_tol"])
+        hc = held_corner(self.scene, self.robot.held[HOLDER], self.cfg["states"]["held_corner_tol"])
         if hc < 0:
             return "none"
         modes = list(p["modes"].keys())
         w = np.array([p["modes"][k] for k in modes], float)
         mode = modes[int(rng.choice(len(modes), p=w / w.sum()))]
+        free = [(hc + 1) % 4, (hc + 3) % 4]
+        first = free[int(rng.integers(2))]       # one of the two free corners, at random
+        if mode == "cover":
+            ok = self._fold_corner(first, "forward", rng.uniform(*p["cover_fraction"]), rng)
+            self.scene.settle()
+            # the second corner is laid just beyond where the first came to rest, in front of it,
+            # so that its flap covers the first corner
+            over = self.scene.verts[self.scene.corners[first]].copy()
+            second = free[0] if first == free[1] else free[1]
+            ok = ok and self._fold_corner(second, "forward", 0.0, rng, over=over)
+        else:
+            ok = self._fold_corner(first, mode, rng.uniform(*p["fold_fraction"]), rng)
+        self.scene.settle()
+        return mode if ok else "none"
+
+    def _fold_corner(self, k: int, mode: str, fraction: float, rng: np.random.Generator,
+                     over: np.ndarray | None = None) -> bool:
+        """Carry corner k (0-3) `fraction` of the width across one face of the sheet (or to just
+        beyond and in front of the point `over`), release."""
+        p = self.cfg["shape_change"]
+        sc, rb = self.scene, self.robot
         T = self.view_pose(0.0)
         eye = T[:3, 3]
-        verts = sc.verts.copy()
-        # the lateral corner to carry: one of the two free corners, at random
-        corner = sc.corners[[(hc + 1) % 4, (hc + 3) % 4][int(rng.integers(2))]]
-        c = verts[corner].copy()
+        corner = sc.corners[k]
+        c = sc.verts[corner].copy()
         axis = rb.pos(HOLDER)
         toward = eye - axis
         toward[2] = 0
@@ -133,8 +153,15 @@ class World:
         inward = np.array([axis[0] - c[0], axis[1] - c[1], 0.0])
         inward -= (inward @ toward) * toward
         inward /= np.linalg.norm(inward) + 1e-9   # horizontal, toward the hanging axis
-        across = rng.uniform(*p["fold_fraction"]) * self.cloth.width
         drop = np.array([0, 0, -rng.uniform(*p["drop"])])
+        if over is not None:
+            # land beyond `over` by cover_margin, at its height (a little lower), in front of it
+            gap = over - c
+            across = float(gap @ inward) + p["cover_margin"]
+            drop = np.array([0, 0, gap[2] - p["cover_margin"] * 0.5])
+            c = c + (gap @ toward) * toward      # level with `over` along the line of sight
+        else:
+            across = fraction * self.cloth.width
         side = -1.0 if mode == "backward" else 1.0
         front = c + side * toward * p["depth"]
         # fold the corner down and inward on one face of the sheet: gravity then keeps the flap
@@ -150,12 +177,11 @@ class World:
         with self._scripted():
             r = rb.grasp_vertex(FREE, int(corner))
             if not r.ok:
-                return "none"
+                return False
             rb.move(FREE, path)
             rb.release(FREE)
             rb.move(FREE, [self.cfg["robot"]["home"][FREE]])
-        sc.settle()
-        return mode
+        return True
 
     # --- observation and labels ----------------------------------------------------------------
     def view_pose(self, azimuth_offset_deg: float = 0.0) -> np.ndarray:

@@ -57,6 +57,21 @@ def check_observation(obs: dict) -> dict:
     return obs
 
 
+def state_model(models: dict, policy: dict, threads=None):
+    """The learned corner-state classifier when policy.pattern is 'learned', else None."""
+    pattern = policy.get("pattern", "geometric")
+    if pattern == "geometric":
+        return None
+    if pattern != "learned":
+        raise ValueError(f"policy.pattern must be 'geometric' or 'learned', got {pattern!r}")
+    path = (models or {}).get("corner_state")
+    if not path:
+        raise ValueError("policy.pattern=learned needs models.corner_state=<train.py model=corner_state run>/model.onnx")
+    from .statenet import CornerStateModel
+
+    return CornerStateModel(path, threads=threads)
+
+
 class Controller:
     """ONNX perception (edgenet.runtime.OnnxPerception) -> FoldingPolicy."""
 
@@ -70,7 +85,7 @@ class Controller:
         kw = {("global_" if k == "global" else k): models[k] for k in NEEDS[method]}
         self.method = method
         self.perception = OnnxPerception(**kw, beta=beta, threshold=threshold, threads=threads)
-        self.policy = FoldingPolicy(dict(policy), self.perception.pp.gamma)
+        self.policy = FoldingPolicy(dict(policy), self.perception.pp.gamma, state_model(models, policy, threads))
 
     @classmethod
     def from_config(cls, cfg, method: str | None = None) -> "Controller":
@@ -100,16 +115,17 @@ class OracleController(Controller):
 
     method = "oracle"
 
-    def __init__(self, *, policy: dict, gamma: float):
+    def __init__(self, *, policy: dict, gamma: float, models: dict | None = None, threads: int | None = None):
         self.perception = None
-        self.policy = FoldingPolicy(dict(policy), gamma)
+        self.policy = FoldingPolicy(dict(policy), gamma, state_model(models, policy, threads))
 
     @classmethod
     def from_config(cls, cfg, method=None) -> "OracleController":
         from omegaconf import OmegaConf
 
         c = OmegaConf.to_container(cfg, resolve=True) if not isinstance(cfg, dict) else cfg
-        return cls(policy=c["policy"], gamma=c["world"]["labels"]["gamma"])
+        return cls(policy=c["policy"], gamma=c["world"]["labels"]["gamma"], models=c.get("models"),
+                   threads=c.get("threads"))
 
     def edges(self, obs, labels=None):
         if labels is None:

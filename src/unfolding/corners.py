@@ -262,6 +262,7 @@ def analyse(depth: np.ndarray, z_ee: float, gamma: float, vd_rows, vd_cols, prob
     phys[rows[prob > cfg["threshold"]], cols[prob > cfg["threshold"]]] = True
     nonphys = np.zeros(mask.shape, bool)
     nonphys[rows[prob <= cfg["threshold"]], cols[prob <= cfg["threshold"]]] = True
+    out["geometry"] = {"phys": phys, "nonphys": nonphys, "contour_mask": cmask, "excluded": excluded}
     for side, px in lateral_pixels(contour, cfg["tie_px"]).items():
         br = _branches(px, rows, cols, prob, cmask, cfg)
         lat = Lateral(side, px, branches=br)
@@ -329,3 +330,33 @@ def analyse(depth: np.ndarray, z_ee: float, gamma: float, vd_rows, vd_cols, prob
         else:
             lat.reason = f"{n} edge(s) leave the point"
     return out
+
+
+def locate(analysis: dict, lat: Lateral, state: int, cfg) -> tuple:
+    """Where to act on lateral point `lat` when its state comes from elsewhere (the learned
+    corner-state classifier, statenet): (corner (col, row) | None, path [(col, row), ...] | None,
+    note). Reuses what analyse found when it agrees; otherwise follows the lateral point's
+    physical edges (innermost first) to the first hem corner, or to where the hem ends."""
+    g = analysis.get("geometry")
+    if g is None or lat.pixel[0] < 0:
+        return None, None, "no cloth"
+    px, excluded = lat.pixel, g["excluded"]
+    if state == REAL_CORNER:
+        bad = excluded(px)
+        return (None, None, f"at {bad}") if bad else (px, None, "the lateral point")
+    if state not in (FORWARD_VISIBLE, FORWARD_HIDDEN):
+        return None, None, ""
+    if lat.state == state and (lat.corner is not None or state == FORWARD_HIDDEN) and (lat.path or lat.corner):
+        return lat.corner, lat.path, "as the geometric analysis"
+    for b in sorted((b for b in lat.branches if b.physical), key=lambda b: b.on_contour):
+        path = _trace(b, px, g["phys"], g["contour_mask"], cfg)
+        if len(path) < 2:
+            continue
+        turn = _first_turn(path, cfg)
+        end = turn if turn is not None else path[-1]
+        if state == FORWARD_HIDDEN:
+            return None, path, "the physical edge leaving the point"
+        if not excluded(end):
+            return end, path[: path.index(end) + 1], ("the hem's first corner" if turn is not None
+                                                     else "where the hem ends")
+    return None, None, "no physical edge to follow from the point"

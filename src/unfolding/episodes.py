@@ -163,6 +163,8 @@ def fingerprint(cfg: dict) -> str:
     from .controller import NEEDS
 
     used = {k for m in (cfg.get("episodes") or {}).get("methods", NEEDS) for k in NEEDS.get(m, ())}
+    if (cfg.get("policy") or {}).get("pattern", "geometric") != "geometric":
+        used.add("corner_state")
     for k, v in sorted((cfg.get("models") or {}).items()):
         if k in used and v and Path(v).is_file():
             h.update(f"{k}:{Path(v).stat().st_size}:{Path(v).stat().st_mtime_ns}".encode())

@@ -35,7 +35,7 @@ from clothsim.env import ACTIONS
 from clothsim.states import BACKWARD, FORWARD_HIDDEN, FORWARD_VISIBLE, REAL_CORNER, UNKNOWN
 from edgenet.pipeline import z_ee_from
 
-from .corners import analyse, lowest_point, outline, outline_band, silhouette
+from .corners import analyse, locate, lowest_point, outline, outline_band, silhouette
 
 HOLDER, FREE = 0, 1      # the hands' roles at the initial position; a regrasp swaps them
 PRIORITY = (REAL_CORNER, FORWARD_VISIBLE, FORWARD_HIDDEN, BACKWARD, UNKNOWN)
@@ -76,8 +76,12 @@ def resample(points: np.ndarray, n: int) -> np.ndarray:
 
 
 class FoldingPolicy:
-    def __init__(self, cfg: dict, gamma: float):
+    """state_model: a statenet.CornerStateModel that reads each lateral point's folding pattern
+    (policy.pattern: learned); None reads it from the edges as seed 003 does (geometric)."""
+
+    def __init__(self, cfg: dict, gamma: float, state_model=None):
         self.cfg, self.gamma = cfg, float(gamma)
+        self.state_model = state_model
         self.reset()
 
     def reset(self) -> None:
@@ -177,14 +181,21 @@ class FoldingPolicy:
         rows, cols, prob = edges
         gpx = self._gripper_pixels(obs)[H]
         a = analyse(obs["depth"], z_ee, self.gamma, rows, cols, prob, self.cfg["corners"], held_px=gpx)
+        if self.state_model is not None:
+            self._learned_states(a, obs["depth"], z_ee, edges)
         mask = a["mask"]
         gx = float(gpx[0])
         cand = [a[s] for s in ("left", "right")]
         # a side to act on beats one to rotate or shake for; among those, the side whose grasp
         # just failed to unfold comes second; then the pattern's priority, then the farther point
-        cand.sort(key=lambda l: (l.state not in ACTIONABLE, l.side == self.avoid_side, PRIORITY.index(l.state),
-                                 -abs(l.pixel[0] - gx)))
+        act = lambda l: l.state in ACTIONABLE and getattr(l, "actionable", True)
+        # (a forward fold the learned pattern names but with nothing found to act on ranks as unknown)
+        rank = lambda l: PRIORITY.index(l.state if act(l) or l.state not in ACTIONABLE else UNKNOWN)
+        cand.sort(key=lambda l: (not act(l), l.side == self.avoid_side, rank(l), -abs(l.pixel[0] - gx)))
         best = cand[0]
+        if not act(best) and best.state in ACTIONABLE:
+            self.rotations = 0
+            return self._shake(obs, n_path, "analyse", a, best, best.reason)
         g = self.cfg["grasp"]
         if self.misses >= int(g["max_misses"]):
             self.misses = 0
@@ -216,6 +227,21 @@ class FoldingPolicy:
                             "rotate", "analyse", a, best.side, [best.pixel], best.reason)
         self.rotations = 0
         return self._shake(obs, n_path, "analyse", a, best, best.reason or "no pattern")
+
+    def _learned_states(self, a: dict, depth, z_ee: float, edges) -> None:
+        """Replace each lateral point's pattern with the learned classifier's, and find where to
+        act for it (corners.locate); a pattern with nothing to act on is judged but not acted on."""
+        probs = self.state_model.probabilities(depth, z_ee, *edges, a)
+        for side, p in probs.items():
+            lat = a[side]
+            state = int(np.argmax(p))
+            corner, path, where = locate(a, lat, state, self.cfg["corners"])
+            geo = lat.state_name
+            lat.state, lat.corner, lat.path = state, corner, path
+            lat.actionable = not (state in (REAL_CORNER, FORWARD_VISIBLE) and corner is None) and \
+                not (state == FORWARD_HIDDEN and not path)
+            lat.reason = (f"learned: {lat.state_name} (p {float(p[state]):.2f}; geometric: {geo})"
+                          + (f"; {where}" if where else ""))
 
     def _shake(self, obs, n_path: int, phase: str, analysis=None, lat=None, note: str = "") -> Decision:
         """Shake, or (recover: regrasp) hang the towel from the other corner when the last Shake

@@ -1,0 +1,9 @@
+# Samples for model=corner_state: two lateral points per frame of the training towel's dataset.
+_target_: unfolding.statetrain.CornerStateData
+dataset_dir: ${dataset_dir}
+input: ${model.input}
+seed: ${seed}
+val_fraction: 0.2         # of the training towel's configurations (never cloths a-d)
+batch_size: 64
+max_configurations: null
+progress: true

@@ -1,0 +1,27 @@
+# @package _global_
+# This project's learned folding-pattern classifier (src/unfolding/statenet.py): a small CNN on a
+# window around each lateral point (depth band, silhouette, physical / non-physical edges) that
+# predicts the lateral point's state (real corner, folded backward, forward visible / hidden,
+# unknown). None of these numbers is from a paper: they are chosen here.
+defaults:
+  - override /datamodule: corner_states
+model:
+  _target_: unfolding.statetrain.CornerStateModule
+  _convert_: all
+  net: {name: corner_state, widths: [32, 64, 128, 128], hidden: 128, dropout: 0.3}
+  input:
+    window_rel: 0.6        # window side / the silhouette's height (scale-free across cloth sizes)
+    min_window_px: 48      # px: clamp of the window side (the 512x424 frame)
+    max_window_px: 240
+    size: 80               # px: the net's input (the window resized to size x size)
+    lead: 0.15             # fraction of the window outside the cloth, beyond the lateral point
+    gamma: ${world.labels.gamma}
+    threshold: 0.5         # P(physical) above which an edge pixel counts as physical
+    close_px: 2            # as policy.corners.close_px (the silhouette of corners.analyse)
+    tie_px: 1.0            # as policy.corners.tie_px
+    min_cloth_px: 200      # as policy.corners.min_cloth_px
+  optimizer: {name: adamw, lr: 1.0e-3, weight_decay: 1.0e-4}
+  augment:
+    flip_edges: 0.05       # fraction of edge pixels whose class is swapped (edge-classifier errors)
+    shift_px: 3            # random shift of the window, in net pixels
+  class_weight_power: 0.5  # class weights = (1 / frequency) ** this

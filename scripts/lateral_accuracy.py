@@ -1,0 +1,79 @@
+"""Per-lateral-point corner-state accuracy of the planner's analysis on dataset frames.
+
+Each frame's left and right points are judged by unfolding.corners.analyse (and, with --state-model,
+by the learned corner-state classifier) from (a) the exact mesh edge labels (oracle) and (b) the
+own edge model's ONNX probabilities, and compared with the frame's ground-truth states.
+
+    python scripts/lateral_accuracy.py data/test_b_s1000 [--own outputs/runs/edge_unet_scale/model.onnx]
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+import unfolding  # noqa: F401  (import before clothsim)
+from clothsim.dataset import Dataset
+from clothsim.states import STATE_NAMES
+from unfolding.corners import PHYSICAL, analyse
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("datasets", nargs="+")
+    ap.add_argument("--own", default="outputs/runs/edge_unet_scale/model.onnx")
+    ap.add_argument("--state-model", default=None, help="corner-state ONNX (train.py model=corner_state)")
+    ap.add_argument("--every", type=int, default=1, help="use every n-th view")
+    ap.add_argument("--configs", type=str, default=None, help="a:b slice of configurations")
+    a = ap.parse_args()
+    from omegaconf import OmegaConf
+    from clothsim.configs import compose
+    from edgenet.runtime import OnnxPerception
+    cfg = OmegaConf.to_container(compose("evaluate", []), resolve=True)
+    ccfg, gamma = cfg["policy"]["corners"], cfg["world"]["labels"]["gamma"]
+    perc = OnnxPerception(own=a.own, threshold=cfg["threshold"])
+    sm = None
+    if a.state_model:
+        from unfolding.statenet import CornerStateModel
+        sm = CornerStateModel(a.state_model)
+    for root in a.datasets:
+        ds = Dataset(root)
+        M = {k: np.zeros((5, 5), int) for k in ("oracle", "own", "model_oracle", "model_own")}
+        idx = range(len(ds))
+        if a.configs:
+            s0, s1 = (int(x) if x else None for x in a.configs.split(":"))
+            idx = list(idx)[s0:s1]
+        for i in idx:
+            c = ds.configuration(i)
+            for v in range(0, c["depth"].shape[0], a.every):
+                depth, z = c["depth"][v], float(c["z_ee"][v])
+                gt = {"left": int(c["left_state"][v]), "right": int(c["right_state"][v])}
+                lab = c["labels_exact"][v]
+                rr, cc = np.nonzero(lab)
+                ex = (rr, cc, (lab[rr, cc] == PHYSICAL).astype(np.float32))
+                r = perc.predict(depth, z, "own")
+                own = (r.rows, r.cols, r.prob)
+                from clothsim.camera import project
+                hp = project(c["gripper_poses"][v][None, 0, :3].astype(float), c["intrinsics"][v].astype(float),
+                             c["extrinsics"][v].astype(float))[0][0]
+                for name, e in (("oracle", ex), ("own", own)):
+                    an = analyse(depth, z, gamma, *e, ccfg, held_px=hp)
+                    for s in ("left", "right"):
+                        M[name][gt[s], an[s].state] += 1
+                    if sm is not None:
+                        pr = sm.probabilities(depth, z, *e, an)
+                        for s in ("left", "right"):
+                            M["model_" + name][gt[s], int(np.argmax(pr[s])) if s in pr else 4] += 1
+        print(f"\n== {root}")
+        for k, m in M.items():
+            if m.sum() == 0:
+                continue
+            print(f"{k:>13}: {100 * np.trace(m) / m.sum():5.1f} % of {m.sum()} lateral points; "
+                  f"rows true, cols predicted {[s[:8] for s in STATE_NAMES]}")
+            for row in m:
+                print("               ", row.tolist())
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,109 @@
+"""A learned folding-pattern classifier for the lateral points (this project's addition).
+
+Seed 003 reads the folding pattern off the edges that leave each lateral point (corners.analyse).
+Measured on the test frames with the mesh's exact edge labels, that geometric reading is right
+for only ~60 % of lateral points (scripts/lateral_accuracy.py), so the pattern itself is the
+weak stage, not the edge classes. Here a small CNN reads it from a window around the lateral
+point whose channels are what the robot has: the depth band, the silhouette and the edge
+classes (physical / non-physical) from the edge classifier. The right point's window is mirrored
+so that one net judges both sides. corners.analyse still gives the geometry to act on (the corner
+to grasp, the edge to follow).
+
+This module is numpy + OpenCV + onnxruntime only (the controller's side); training lives in
+unfolding.statetrain.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+INPUT_FORMAT = 2          # bump when lateral_input changes: exported models record it
+CHANNELS = ("depth", "silhouette", "physical", "non_physical")
+
+
+def window_bounds(point, side: str, window: int, lead: float):
+    """(r0, c0) of the window's top-left corner: the window extends inward from the point."""
+    c, r = int(point[0]), int(point[1])
+    back = int(round(lead * window))
+    c0 = c - back if side == "left" else c + back - window + 1
+    return r - window // 2, c0
+
+
+def window_size(mask, cfg: dict) -> int:
+    """Window side in pixels: a fixed fraction of the silhouette's height, so that a small or far
+    cloth fills the window as the training towel does (clamped to [min_window_px, max_window_px])."""
+    rows = np.flatnonzero(np.asarray(mask).any(1))
+    h = rows[-1] - rows[0] + 1 if len(rows) else 0
+    w = int(round(float(cfg["window_rel"]) * h))
+    return int(np.clip(w, int(cfg["min_window_px"]), int(cfg["max_window_px"])))
+
+
+def lateral_input(depth, z_ee: float, mask, rows, cols, prob, point, side: str, cfg: dict) -> np.ndarray:
+    """(4, size, size) float32 input for one lateral point (the right side mirrored)."""
+    window, size = window_size(mask, cfg), int(cfg["size"])
+    H, W = depth.shape
+    r0, c0 = window_bounds(point, side, window, float(cfg["lead"]))
+    gamma, thr = float(cfg["gamma"]), float(cfg["threshold"])
+    out = np.zeros((window, window, 4), np.float32)
+    rs0, cs0 = max(r0, 0), max(c0, 0)
+    rs1, cs1 = min(r0 + window, H), min(c0 + window, W)
+    if rs1 > rs0 and cs1 > cs0:
+        m = np.asarray(mask[rs0:rs1, cs0:cs1], bool)
+        d = depth[rs0:rs1, cs0:cs1]
+        o = out[rs0 - r0:rs1 - r0, cs0 - c0:cs1 - c0]
+        o[..., 0] = np.where(m, np.clip((d - z_ee) / gamma, -1, 1), 0)
+        o[..., 1] = m
+        rows, cols, prob = np.asarray(rows), np.asarray(cols), np.asarray(prob)
+        inside = (rows >= rs0) & (rows < rs1) & (cols >= cs0) & (cols < cs1)
+        rr, cc, ph = rows[inside] - r0, cols[inside] - c0, prob[inside] > thr
+        out[rr[ph], cc[ph], 2] = 1
+        out[rr[~ph], cc[~ph], 3] = 1
+    if side == "right":
+        out = out[:, ::-1]
+    # depth and silhouette area-averaged; an edge pixel marks every net pixel it touches
+    res = cv2.resize(np.ascontiguousarray(out), (size, size), interpolation=cv2.INTER_AREA)
+    res[..., 2:] = res[..., 2:] > 0
+    return np.ascontiguousarray(res.transpose(2, 0, 1))
+
+
+class CornerStateModel:
+    """Exported corner-state classifier (train.py model=corner_state writes <run>/model.onnx)."""
+
+    def __init__(self, path, threads: int | None = None):
+        import onnxruntime as ort
+
+        path = Path(path)
+        if not path.exists():
+            raise FileNotFoundError(f"corner-state model {path} does not exist "
+                                    "(train one: python train.py model=corner_state)")
+        so = ort.SessionOptions()
+        if threads:
+            so.intra_op_num_threads = int(threads)
+        try:
+            self.sess = ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
+        except Exception as e:  # onnxruntime raises its own exception types
+            raise ValueError(f"{path} is not a loadable ONNX model: {e}") from None
+        meta = self.sess.get_modelmeta().custom_metadata_map
+        if meta.get("kind") != "corner_state":
+            raise ValueError(f"{path} is a {meta.get('kind') or 'foreign'} model, not a corner_state model")
+        if int(meta.get("input_format", -1)) != INPUT_FORMAT:
+            raise ValueError(f"{path} was exported for corner-state input format {meta.get('input_format')}, "
+                             f"this code builds format {INPUT_FORMAT}: re-train or re-export it")
+        self.cfg = json.loads(meta["input"])
+
+    def probabilities(self, depth, z_ee: float, rows, cols, prob, analysis: dict) -> dict:
+        """{side: (5,) class probabilities} for the lateral points of corners.analyse's output."""
+        xs, sides = [], []
+        for s in ("left", "right"):
+            px = analysis[s].pixel
+            if px[0] < 0:
+                continue
+            xs.append(lateral_input(depth, z_ee, analysis["mask"], rows, cols, prob, px, s, self.cfg))
+            sides.append(s)
+        if not xs:
+            return {}
+        p = self.sess.run(None, {"x": np.stack(xs)})[0]
+        return {s: p[k] for k, s in enumerate(sides)}

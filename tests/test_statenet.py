@@ -1,0 +1,117 @@
+"""The learned corner-state classifier: its input window, training, ONNX export and runtime."""
+import numpy as np
+import pytest
+
+from unfolding.statenet import CornerStateModel, lateral_input
+
+from .test_edgenet import _train_cfg, tiny_dataset  # noqa: F401  (session fixture)
+
+CFG = {"window_rel": 0.66, "min_window_px": 8, "max_window_px": 100, "size": 20, "lead": 0.15, "gamma": 0.35,
+       "threshold": 0.5}
+
+
+def _frame(rng, H=60, W=70):
+    depth = (1.0 + 0.05 * rng.standard_normal((H, W))).astype(np.float32)
+    mask = rng.random((H, W)) < 0.6
+    rows, cols = np.nonzero(rng.random((H, W)) < 0.05)
+    prob = rng.random(len(rows)).astype(np.float32)
+    return depth, mask, rows, cols, prob
+
+
+def test_right_window_is_the_mirror_of_the_left_one():
+    rng = np.random.default_rng(0)
+    depth, mask, rows, cols, prob = _frame(rng)
+    W = depth.shape[1]
+    for point in [(50, 30), (65, 5), (3, 58)]:           # partly outside the frame too
+        right = lateral_input(depth, 1.0, mask, rows, cols, prob, point, "right", CFG)
+        left = lateral_input(depth[:, ::-1], 1.0, mask[:, ::-1], rows, W - 1 - cols, prob,
+                             (W - 1 - point[0], point[1]), "left", CFG)
+        np.testing.assert_allclose(right, left, atol=1e-6)
+        assert right.shape == (4, 20, 20) and right.dtype == np.float32
+
+
+def test_window_channels_keep_single_edge_pixels_and_the_band():
+    H, W = 60, 70
+    depth = np.zeros((H, W), np.float32)
+    mask = np.zeros((H, W), bool)
+    mask[20:40, 30:50] = True
+    depth[mask] = 1.1
+    fixed = dict(CFG, min_window_px=40, max_window_px=40)
+    x = lateral_input(depth, 1.0, mask, np.array([25, 35]), np.array([33, 44]), np.array([0.9, 0.1], np.float32),
+                      (30, 30), "left", fixed)
+    # one physical and one non-physical pixel survive the 2x pooling, each in its own channel
+    assert x[2].sum() == 1 and x[3].sum() == 1 and x[2].max() == 1
+    # depth is (depth - z_ee) / gamma on the silhouette, silhouette averaged
+    assert x[0].max() == pytest.approx(0.1 / 0.35, rel=1e-5) and 0 < x[1].mean() < 1
+
+
+def test_window_scales_with_the_silhouette():
+    """The same cloth seen twice as large gives (nearly) the same input: the window is a fraction
+    of the silhouette's height."""
+    H, W = 80, 80
+    mask = np.zeros((H, W), bool)
+    mask[10:70, 20:50] = True
+    mask[40:70, 50:60] = True                     # a step in the outline
+    depth = np.where(mask, 1.05, 0).astype(np.float32)
+    big_mask = np.kron(mask, np.ones((2, 2), bool))
+    big_depth = np.kron(depth, np.ones((2, 2), np.float32))
+    none = (np.zeros(0, int), np.zeros(0, int), np.zeros(0, np.float32))
+    a = lateral_input(depth, 1.0, mask, *none, (20, 40), "left", CFG)
+    b = lateral_input(big_depth, 1.0, big_mask, *none, (40, 80), "left", CFG)
+    assert np.abs(a[:2] - b[:2]).mean() < 0.03, np.abs(a[:2] - b[:2]).mean()
+    assert a[1].mean() > 0.2
+
+
+def test_train_export_and_runtime_agree(tiny_dataset, tmp_path):  # noqa: F811
+    import onnx
+    import torch
+
+    from unfolding.corners import analyse
+    from unfolding.statetrain import build_samples, load_checkpoint, run
+
+    over = ["model=corner_state", "model.input.min_window_px=16", "model.input.size=20", "model.input.min_cloth_px=20",
+            "trainer.max_epochs=2", "callbacks.progress.refresh_rate=0", "logger=[]"]
+    cfg = _train_cfg(tiny_dataset, tmp_path, *over)
+    metric = run(cfg)
+    assert metric is not None and 0.0 <= metric <= 1.0
+    ckpts = sorted((tmp_path / "run").rglob("best-*.ckpt")) or sorted(tmp_path.rglob("best-*.ckpt"))
+    assert ckpts, list(tmp_path.rglob("*"))
+    onnx_path = next(tmp_path.rglob("model.onnx"))
+    onnx.checker.check_model(onnx.load(onnx_path))
+    module = load_checkpoint(ckpts[0])
+    x, y, conf = build_samples(tiny_dataset, dict(module.hparams.input), progress=False)
+    assert len(x) == 2 * 3 * 3 and set(np.unique(conf)) == {0, 1, 2}   # two sides of 3 views x 3 configurations
+    with torch.no_grad():
+        p_torch = torch.softmax(module(torch.from_numpy(x.astype(np.float32))), 1).numpy()
+    m = CornerStateModel(onnx_path)
+    p_onnx = m.sess.run(None, {"x": x.astype(np.float32)})[0]
+    np.testing.assert_allclose(p_onnx, p_torch, atol=1e-5)
+    # the runtime builds the same input from a frame and corners.analyse's output
+    from clothsim.dataset import Dataset
+
+    c = Dataset(tiny_dataset).configuration(0)
+    lab = c["labels"][0]
+    rr, cc = np.nonzero(lab)
+    pr = (lab[rr, cc] == 1).astype(np.float32)
+    ccfg = {"close_px": 2, "min_cloth_px": 20, "contour_px": 3, "tie_px": 1.0, "ring_px": 4, "ring_width_px": 1,
+            "inner_px": 2, "reach_px": 1, "min_px": 1, "straight_deg": 135, "link_px": 1, "threshold": 0.5,
+            "min_len_px": 3, "simplify_px": 1.0, "corner_angle_deg": 40, "min_segment_px": 2, "diagonal_px": 2,
+            "junction_px": 1}
+    a = analyse(c["depth"][0], float(c["z_ee"][0]), 0.35, rr, cc, pr, ccfg)
+    probs = m.probabilities(c["depth"][0], float(c["z_ee"][0]), rr, cc, pr, a)
+    np.testing.assert_allclose(probs["left"], p_onnx[0], atol=1e-5)
+    np.testing.assert_allclose(probs["right"], p_onnx[1], atol=1e-5)
+
+
+def test_runtime_rejects_missing_and_foreign_models(tmp_path):
+    import torch
+
+    with pytest.raises(FileNotFoundError, match="corner_state"):
+        CornerStateModel(tmp_path / "none.onnx")
+    (tmp_path / "junk.onnx").write_bytes(b"not a model")
+    with pytest.raises(ValueError, match="junk.onnx"):
+        CornerStateModel(tmp_path / "junk.onnx")
+    torch.onnx.export(torch.nn.Linear(3, 2), (torch.zeros(1, 3),), str(tmp_path / "other.onnx"), input_names=["x"],
+                      dynamo=False)
+    with pytest.raises(ValueError, match="not a corner_state model"):
+        CornerStateModel(tmp_path / "other.onnx")
