@@ -190,3 +190,49 @@ def test_painted_labels_agree_with_the_exact_mesh_labels(full_cfg):
         world.close()
     assert ap > 500
     assert tp / pp > 0.9 and tp / ap > 0.95, (tp / pp, tp / ap)
+
+
+def test_cover_shape_change_lays_one_flap_over_the_other_corner(tiny_cfg):
+    """'cover': the free hand folds one lateral corner across the front of the sheet, then carries
+    the other to just beyond where the first came to rest, in front of it."""
+    from clothsim.generate import make_configuration
+    from clothsim.states import held_corner
+
+    cfg = tiny_cfg("world.shape_change.probability=1", "world.shape_change.modes.forward=0",
+                   "world.shape_change.modes.backward=0", "world.shape_change.modes.curl=0")
+    p = cfg["world"]["shape_change"]
+    world, rec, rng = make_configuration(cfg, 3, shape_change=False)
+    try:
+        sc, rb = world.scene, world.robot
+        hc = held_corner(sc, rb.held[HOLDER], cfg["world"]["states"]["held_corner_tol"])
+        assert hc >= 0
+        grasped, paths, rest = [], [], []
+        grasp_vertex, move = rb.grasp_vertex, rb.move
+
+        def spy_grasp(arm, v):
+            if grasped:      # the second grasp: where the first corner came to rest
+                rest.append(sc.verts[sc.corners[grasped[0]]].copy())
+            grasped.append(int(np.flatnonzero(sc.corners == v)[0]))
+            return grasp_vertex(arm, v)
+
+        def spy_move(arm, path):
+            if rb.holding(arm):
+                paths.append(np.asarray(path, float))
+            return move(arm, path)
+
+        rb.grasp_vertex, rb.move = spy_grasp, spy_move
+        assert world.shape_change(rng) == "cover"
+        assert sorted(grasped) == sorted([(hc + 1) % 4, (hc + 3) % 4])   # both free corners, in turn
+        assert len(paths) == 2 and len(rb.held[1]) == 0                  # carried each, let go
+        axis = rb.pos(HOLDER)
+        toward = world.view_pose(0.0)[:3, 3] - axis
+        toward[2] = 0
+        toward /= np.linalg.norm(toward)
+        land, first = paths[1][-1], rest[0]
+        # the second corner lands gap in front of the first corner and cover_margin beyond it
+        assert (land - first) @ toward == pytest.approx(p["gap"], abs=1e-6)
+        side = land - first - ((land - first) @ toward) * toward
+        assert np.linalg.norm(side[:2]) == pytest.approx(p["cover_margin"], abs=1e-6)
+        assert land[2] == pytest.approx(first[2] - 0.5 * p["cover_margin"], abs=1e-6)
+    finally:
+        world.close()
