@@ -38,8 +38,9 @@ demo: $(STAMP)
 	$(DEMO_TRAIN) model=global_fcn hydra.run.dir=$(DEMO)/global_fcn > $(DEMO)-global.log 2>&1 & pb=$$!; \
 	wait $$pa && wait $$pb || { echo "demo training failed: see $(DEMO)-local.log, $(DEMO)-global.log"; exit 1; }
 	$(DEMO_TRAIN) model=edge_unet threads=2 hydra.run.dir=$(DEMO)/edge_unet
+	$(DEMO_TRAIN) model=corner_state threads=2 trainer.max_time=00:00:01:00 hydra.run.dir=$(DEMO)/corner_state > $(DEMO)-corner_state.log 2>&1
 	$(PY) evaluate.py models.local=$(DEMO)/local_patch/model.onnx models.global=$(DEMO)/global_fcn/model.onnx \
-	  models.own=$(DEMO)/edge_unet/model.onnx validation.dataset_dir=data/demo_train data.configurations=2 data.views=4 \
+	  models.own=$(DEMO)/edge_unet/model.onnx models.corner_state=$(DEMO)/corner_state/model.onnx validation.dataset_dir=data/demo_train data.configurations=2 data.views=4 \
 	  "test_dir='data/demo_test_{cloth}_s1000'" episodes.attempts=$(DEMO_ATTEMPTS) 'episodes.methods=[own,oracle]' \
 	  episodes.reduced=true episodes.resume=false out=$(DEMO)/evaluate
 	@echo "demo results: $(DEMO)/evaluate (table3.txt, tables12.txt, episodes_strip.png, unfolding_success.png)"
@@ -108,7 +109,7 @@ evaluate: $(STAMP)
 # Needs the trained models (make table3).
 REPRO = outputs/reproduce
 reproduce: $(STAMP)
-	@for f in outputs/runs/local_patch_scale/model.onnx outputs/runs/global_fcn/model.onnx outputs/runs/edge_unet_scale/model.onnx; do \
+	@for f in outputs/runs/local_patch_scale/model.onnx outputs/runs/global_fcn/model.onnx outputs/runs/edge_unet_scale/model.onnx outputs/runs/corner_state/model.onnx; do \
 	  test -f $$f || { echo "missing $$f: train the models first (make table3, about 4 hours on 2 cores)"; exit 1; }; done
 	time $(PY) evaluate.py $(EVAL_MODELS) stages=[episodes] episodes.attempts=20 'episodes.methods=[own,oracle]' out=$(REPRO)/p20
 	time $(PY) evaluate.py $(EVAL_MODELS) stages=[episodes] episodes.attempts=100 \

@@ -101,6 +101,22 @@ def test_train_export_and_runtime_agree(tiny_dataset, tmp_path):  # noqa: F811
     probs = m.probabilities(c["depth"][0], float(c["z_ee"][0]), rr, cc, pr, a)
     np.testing.assert_allclose(probs["left"], p_onnx[0], atol=1e-5)
     np.testing.assert_allclose(probs["right"], p_onnx[1], atol=1e-5)
+    # the controller with policy.pattern=learned (the default) judges the frame with it
+    from omegaconf import OmegaConf
+
+    from clothsim.configs import compose
+    from unfolding.controller import OracleController
+
+    ec = OmegaConf.to_container(compose("evaluate", [f"models.corner_state={onnx_path}"]), resolve=True)
+    assert ec["policy"]["pattern"] == "learned"
+    ec["policy"]["corners"].update(ccfg)
+    ctl = OracleController.from_config(ec)
+    obs = {"depth": c["depth"][0], "intrinsics": c["intrinsics"][0], "extrinsics": c["extrinsics"][0],
+           "gripper_poses": c["gripper_poses"][0], "grippers_closed": np.array([1, 0], np.int8)}
+    d = ctl.act(obs, labels=lab)
+    assert d.analysis is not None
+    for s in ("left", "right"):
+        assert d.analysis[s].reason.startswith("learned: ")
 
 
 def test_runtime_rejects_missing_and_foreign_models(tmp_path):

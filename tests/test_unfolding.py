@@ -25,7 +25,9 @@ from .test_world import _diamond, _fold, _state
 def eval_cfg():
     from clothsim.configs import compose
 
-    return OmegaConf.to_container(compose("evaluate", []), resolve=True)
+    # the geometric pattern: these tests need no trained corner-state model (test_statenet.py
+    # drives the learned one)
+    return OmegaConf.to_container(compose("evaluate", ["policy.pattern=geometric"]), resolve=True)
 
 
 @pytest.fixture

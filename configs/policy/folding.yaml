@@ -2,8 +2,8 @@
 # of the 512x424 depth frame; the paper gives none of these values, they are chosen here.
 method: own              # perception in the loop: own | fused | local | global (oracle: separate mode)
 path_points: ${world.env.path_points}
-pattern: geometric       # geometric: seed 003's reading of the edges at each lateral point (corners.py)
-                         # learned: the corner-state classifier (statenet.py; models.corner_state)
+pattern: learned         # learned: the corner-state classifier (statenet.py; models.corner_state)
+                         # geometric: seed 003's reading of the edges at each lateral point (corners.py)
 rotate_deg: 180.0        # Rotate: a backward fold turns into a forward one seen from the other face
 max_rotations: 2         # consecutive Rotates before a Shake instead
 recover: regrasp         # regrasp | shake: what follows a Shake that led to no grasp (seed 003
