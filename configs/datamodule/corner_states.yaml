@@ -1,6 +1,7 @@
 # Samples for model=corner_state: two lateral points per frame of the training towel's dataset.
 _target_: unfolding.statetrain.CornerStateData
 dataset_dir: ${dataset_dir}
+extra_dirs: []            # more training-towel datasets, e.g. [data/paper_train_s1]
 input: ${model.input}
 seed: ${seed}
 val_fraction: 0.2         # of the training towel's configurations (never cloths a-d)

@@ -58,18 +58,26 @@ def build_samples(root, input_cfg: dict, max_configurations=None, progress: bool
 
 
 class CornerStateData(pl.LightningDataModule):
+    """extra_dirs: more datasets of the training towel (other generation seeds); their
+    configurations join the same split by configuration."""
+
     def __init__(self, *, dataset_dir: str, input: dict, seed: int = 0, val_fraction: float = 0.2,
-                 batch_size: int = 64, max_configurations=None, progress: bool = True):
+                 batch_size: int = 64, max_configurations=None, progress: bool = True, extra_dirs=()):
         super().__init__()
         self.kw = dict(dataset_dir=dataset_dir, input=dict(input), seed=int(seed), val_fraction=float(val_fraction),
-                       batch_size=int(batch_size), max_configurations=max_configurations, progress=progress)
+                       batch_size=int(batch_size), max_configurations=max_configurations, progress=progress,
+                       extra_dirs=list(extra_dirs or []))
         self.train_ds = None
 
     def setup(self, stage=None):
         if self.train_ds is not None:
             return
         k = self.kw
-        x, y, conf = build_samples(k["dataset_dir"], k["input"], k["max_configurations"], k["progress"])
+        parts = [build_samples(d, k["input"], k["max_configurations"], k["progress"])
+                 for d in [k["dataset_dir"], *k["extra_dirs"]]]
+        x = np.concatenate([p[0] for p in parts])
+        y = np.concatenate([p[1] for p in parts])
+        conf = np.concatenate([p[2] + 100_000 * j for j, p in enumerate(parts)])   # distinct per dataset
         cfgs = np.unique(conf)
         if len(cfgs) < 2:
             raise ValueError(f"need at least 2 configurations to split train/val, got {len(cfgs)}")
