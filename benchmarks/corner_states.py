@@ -77,7 +77,7 @@ def main():
     ap.add_argument("--n", type=int, default=500)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seed", type=int, default=1000)
-    ap.add_argument("--out", default=str(ROOT / "data" / "corner_states"))
+    ap.add_argument("--out", default=str(ROOT / "data" / "corner_states_v2"))
     ap.add_argument("--report-only", action="store_true")
     ap.add_argument("--override", nargs="*", default=[], help="Hydra overrides, e.g. world.shape_change.probability=1")
     a = ap.parse_args()
@@ -92,6 +92,14 @@ def main():
         from omegaconf import OmegaConf
         from clothsim.configs import compose
         cfg = OmegaConf.to_container(compose("generate", [f"cloth={cloth}", *a.override]), resolve=True)
+        # rows are only resumed under the configuration that made them (world, cloth, seed)
+        made = {"world": cfg["world"], "cloth": cfg["cloth"], "seed": a.seed, "max_retries": cfg["max_retries"]}
+        cf = out / f"{cloth}.config.json"
+        if cf.exists() and json.loads(cf.read_text()) != json.loads(json.dumps(made)):
+            raise SystemExit(f"{f} was made under another world/cloth configuration ({cf}); "
+                             f"use another --out or delete both files")
+        if not cf.exists() and not a.report_only:
+            cf.write_text(json.dumps(made, indent=1, sort_keys=True))
         todo = [(cfg, i, a.seed) for i in range(a.n) if i not in done]
         if todo and not a.report_only:
             with mp.get_context("spawn").Pool(a.workers) as pool, f.open("a") as fh:
