@@ -41,8 +41,6 @@ class _OwnProb(_GlobalProb):
 
 def export_module(module, path, opset: int = 17) -> Path:
     """Write module (an edgenet LightningModule, eval mode) to path atomically; check the graph."""
-    import onnx
-
     kind = module.kind
     net = module.net.eval()
     if kind == "local_patch":
@@ -54,16 +52,25 @@ def export_module(module, path, opset: int = 17) -> Path:
         dummy = torch.zeros(1, ch, 2 * net.multiple, 3 * net.multiple)
         names = {"x": {2: "h", 3: "w"}, "prob": {1: "h", 2: "w"}}
         inp = "x"
+    meta = {"format": FORMAT, "kind": kind, "preprocess": json.dumps(module.pp.to_dict()),
+            "patch": str(getattr(net, "patch", 0)), "multiple": str(getattr(net, "multiple", 1))}
+    return write_onnx(wrap, dummy, path, inp, names, meta, opset)
+
+
+def write_onnx(wrap: nn.Module, dummy, path, input_name: str, dynamic_axes: dict, meta: dict,
+               opset: int = 17) -> Path:
+    """Export wrap (eval mode) with its output named "prob", add the metadata, check the graph,
+    and write it to path atomically (temp file, then rename)."""
+    import onnx
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
     os.close(fd)
     try:
-        torch.onnx.export(wrap.eval(), (dummy,), tmp, input_names=[inp], output_names=["prob"],
-                          dynamic_axes=names, opset_version=opset, dynamo=False)
+        torch.onnx.export(wrap.eval(), (dummy,), tmp, input_names=[input_name], output_names=["prob"],
+                          dynamic_axes=dynamic_axes, opset_version=opset, dynamo=False)
         m = onnx.load(tmp)
-        meta = {"format": FORMAT, "kind": kind, "preprocess": json.dumps(module.pp.to_dict()),
-                "patch": str(getattr(net, "patch", 0)), "multiple": str(getattr(net, "multiple", 1))}
         for k, v in meta.items():
             p = m.metadata_props.add()
             p.key, p.value = k, v

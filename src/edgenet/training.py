@@ -19,6 +19,14 @@ def _instantiate_all(node) -> list:
     return [hydra.utils.instantiate(v) for v in (node or {}).values() if v and "_target_" in v]
 
 
+def make_trainer(cfg: DictConfig):
+    """The Trainer of cfg.trainer with cfg.callbacks and cfg.logger; returns (trainer, callbacks)."""
+    callbacks = _instantiate_all(cfg.get("callbacks"))
+    loggers = _instantiate_all(cfg.get("logger"))
+    trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
+    return trainer, callbacks
+
+
 def run(cfg: DictConfig) -> float | None:
     if cfg.get("threads"):
         import torch
@@ -38,9 +46,7 @@ def run(cfg: DictConfig) -> float | None:
             raise ValueError(f"init_from={cfg.init_from} holds a {src.kind} model, not {model.kind}")
         model.load_state_dict(src.state_dict())
         log.info("initialised %s from %s", model.kind, cfg.init_from)
-    callbacks = _instantiate_all(cfg.get("callbacks"))
-    loggers = _instantiate_all(cfg.get("logger"))
-    trainer: pl.Trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
+    trainer, callbacks = make_trainer(cfg)
     out = Path(cfg.paths.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))

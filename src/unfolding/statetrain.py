@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
-import tempfile
 from pathlib import Path
 
 import lightning.pytorch as pl
@@ -23,7 +21,7 @@ from torch.utils.data import DataLoader, TensorDataset
 from clothsim.dataset import Dataset
 from clothsim.states import STATE_NAMES
 
-from .corners import NONPHYSICAL, PHYSICAL, lateral_pixels, outline, silhouette
+from .corners import PHYSICAL, lateral_pixels, outline, silhouette
 from .statenet import INPUT_FORMAT, lateral_input
 
 log = logging.getLogger(__name__)
@@ -189,29 +187,13 @@ class _Prob(nn.Module):
 
 def export(module: CornerStateModule, path, opset: int = 17) -> Path:
     """ONNX with softmax output and the input recipe in its metadata, written atomically."""
-    import onnx
+    from edgenet.export import write_onnx
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     size = int(module.hparams.input["size"])
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    os.close(fd)
-    try:
-        torch.onnx.export(_Prob(module.net.eval()), (torch.zeros(2, 4, size, size),), tmp, input_names=["x"],
-                          output_names=["prob"], dynamic_axes={"x": {0: "n"}, "prob": {0: "n"}},
-                          opset_version=opset, dynamo=False)
-        m = onnx.load(tmp)
-        for k, v in {"kind": "corner_state", "input_format": str(INPUT_FORMAT),
-                     "input": json.dumps(dict(module.hparams.input)), "states": json.dumps(STATE_NAMES)}.items():
-            p = m.metadata_props.add()
-            p.key, p.value = k, v
-        onnx.checker.check_model(m, full_check=True)
-        onnx.save(m, tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    meta = {"kind": "corner_state", "input_format": str(INPUT_FORMAT),
+            "input": json.dumps(dict(module.hparams.input)), "states": json.dumps(STATE_NAMES)}
+    return write_onnx(_Prob(module.net.eval()), torch.zeros(2, 4, size, size), path, "x",
+                      {"x": {0: "n"}, "prob": {0: "n"}}, meta, opset)
 
 
 def run(cfg) -> float | None:
@@ -220,6 +202,7 @@ def run(cfg) -> float | None:
     from omegaconf import OmegaConf
 
     from clothsim.generate import ensure_dataset
+    from edgenet.training import make_trainer
 
     if cfg.get("threads"):
         torch.set_num_threads(int(cfg.threads))
@@ -227,9 +210,7 @@ def run(cfg) -> float | None:
     ensure_dataset(cfg)
     dm = hydra.utils.instantiate(cfg.datamodule)
     model = hydra.utils.instantiate(cfg.model)
-    callbacks = [hydra.utils.instantiate(v) for v in (cfg.get("callbacks") or {}).values() if v and "_target_" in v]
-    loggers = [hydra.utils.instantiate(v) for v in (cfg.get("logger") or {}).values() if v and "_target_" in v]
-    trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
+    trainer, callbacks = make_trainer(cfg)
     out = Path(cfg.paths.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
