@@ -2,7 +2,9 @@
 
 For each initial position (seeded), the state is read from the default camera view twice: right
 after the plain initial-position procedure ("without") and after the free hand's randomised shape
-change ("with"). Results are appended as JSON lines (resumable), then tabulated.
+change ("with"). Results are appended as JSON lines (resumable), then tabulated. The rows live in
+benchmarks/results/corner_states/ (tracked in git): a run can stop anywhere and the next one, on
+any machine, goes on from the rows already there; `--report-only` re-tabulates them.
 
     python benchmarks/corner_states.py --cloths train a b c d --n 500 --workers 2
 """
@@ -39,6 +41,7 @@ def one(args):
                 strain = world.scene.edge_strain()
                 return gt, float(np.percentile(strain, 95)), float(strain.max())
             gt0, p95, smax = read()
+            face = world.face_shown()
             try:
                 mode = world.shape_change(rng)
             except SimulationError:
@@ -49,6 +52,10 @@ def one(args):
         return {"cloth": cloth, "i": i, "seed": seed, "held_corner": gt0["held_corner"],
                 "without": [gt0["left"]["state"], gt0["right"]["state"]],
                 "with": [gt1["left"]["state"], gt1["right"]["state"]], "mode": mode,
+                "carried": world.shape_info["corners"], "regrasp_offset": world.info["regrasp_offset"],
+                "face": face,
+                "ref_corner_without": [gt0["left"]["corner"], gt0["right"]["corner"]],
+                "ref_corner_with": [gt1["left"]["corner"], gt1["right"]["corner"]],
                 "g_without": [gt0["left"]["g"], gt0["right"]["g"]], "g_with": [gt1["left"]["g"], gt1["right"]["g"]],
                 "strain_p95": p95, "strain_max": smax, "settled": rec["settled"],
                 "seconds": time.perf_counter() - t}
@@ -77,7 +84,7 @@ def main():
     ap.add_argument("--n", type=int, default=500)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seed", type=int, default=1000)
-    ap.add_argument("--out", default=str(ROOT / "data" / "corner_states_v2"))
+    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "corner_states"))
     ap.add_argument("--report-only", action="store_true")
     ap.add_argument("--override", nargs="*", default=[], help="Hydra overrides, e.g. world.shape_change.probability=1")
     a = ap.parse_args()
@@ -124,6 +131,9 @@ def main():
         for r in ok:
             modes[r["mode"]] = modes.get(r["mode"], 0) + 1
         print("shape changes:", modes)
+        # where each mode leaves hidden forward folds, per image side (the target is per side)
+        hid = {m: [sum(r["with"][k] == 3 for r in ok if r["mode"] == m) for k in (0, 1)] for m in modes}
+        print("forward hidden after each shape change (left, right):", hid)
 
 
 if __name__ == "__main__":

@@ -78,8 +78,11 @@ def test_corner_analysis_agrees_with_the_mesh_state_rule(world, eval_cfg, fold, 
     assert gt[side]["state"] == expect
     assert a[side].state == expect, (a[side].reason, [(len(b.pixels), b.p_physical) for b in a[side].branches])
     assert a[other].state == gt[other]["state"] == REAL_CORNER
-    # the lateral point found in the image is the mesh's lateral vertex
-    assert np.hypot(*(np.subtract(a[side].pixel, gt[side]["pixel"]))) < 4
+    # the lateral point found in the image is the mesh's lateral vertex: the same column; along a
+    # near-vertical crease several vertices tie for it, so the row agrees within one grid cell
+    dc, dr = np.abs(np.subtract(a[side].pixel, gt[side]["pixel"]))
+    cell_px = obs["intrinsics"][0, 0] * max(w.scene.cloth.spacing) / z
+    assert dc < 2 and dr < cell_px, (a[side].pixel, gt[side]["pixel"], cell_px)
 
 
 def test_policy_grasps_the_real_corner_at_its_3d_position(world, eval_cfg):

@@ -1,6 +1,9 @@
 # The towel scene: physics, robot, initial-position procedure, shape changes, state rule, labels.
 timestep: 0.005          # s (DESIGN.md: discrete integrator, CG solver, 5 ms)
 integrator: discrete
+cloth_mesh: alternating  # grid: MuJoCo's grid flexcomp, every cell split along the same diagonal
+                         # (a chiral sheet: folds on the image's left and right differ);
+                         # alternating: neighbouring cells split along opposite diagonals
 solver: CG
 air_damping: 2.0e-3      # N s/m per vertex dof (model.dof_damping), else the cloth swings ~15 s
 hang_point: [0.0, 0.0, 1.0]   # m: where the holding gripper presents the cloth to the camera
@@ -33,11 +36,15 @@ initial_position:
   bump_wavenumber: [4.0, 14.0]  # rad/m: range of the waves' spatial frequency
   drop_time: 0.6         # s of simulated fall and crumple on the table
   regrasp_offset: 0.25   # m: the new holder moves this far sideways before the first hand lets go
+  regrasp_side: random   # 1 (+x), -1 (-x) or random: always the same side gives the hanging sheet
+                         # a one-handed twist (shape changes then hide corners on one image side)
   face_camera: true      # turn the holding gripper so the sheet faces the camera (from the mesh)
   face_jitter: 30.0      # deg: random residual turn after facing
 shape_change:
-  probability: 0.85      # chance that the free hand changes the cloth's shape before the views
-  modes: {forward: 1.0, backward: 1.0, curl: 1.0, cover: 2.0}   # relative weights
+  probability: 0.9       # chance that the free hand changes the cloth's shape before the views
+  # relative weights; cover and curl are the modes that hide corners (forward-hidden is the
+  # rarest state without shape changes), forward and backward folds come out of the hang anyway
+  modes: {forward: 0.5, backward: 0.5, curl: 1.0, cover: 3.0}
   fold_fraction: [0.25, 0.6]  # how far across the sheet the corner is carried (fraction of width)
   cover_fraction: [0.5, 0.8]  # cover: how far the first corner is carried (fraction of width)
   cover_margin: 0.06     # m: cover: the second corner is laid this far beyond the first

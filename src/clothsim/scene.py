@@ -27,6 +27,32 @@ class Health:
     min_z: float
 
 
+def _cloth_mesh(cloth: ClothParams, world: dict, z: float) -> str:
+    """The flexcomp's geometry attributes. MuJoCo's grid splits every cell along the same diagonal,
+    which makes the sheet chiral: its mirror image is another mesh, and folds then behave
+    differently on the image's left and right. "alternating" splits neighbouring cells along
+    opposite diagonals (a mesh equal to its mirror image), with the grid's vertices, vertex
+    order and texture coordinates."""
+    nx, ny = cloth.grid
+    sx, sy = cloth.spacing
+    kind = world.get("cloth_mesh", "grid")
+    if kind == "grid":
+        return f'type="grid" count="{nx} {ny} 1" spacing="{sx} {sy} 1" pos="0 0 {z}"'
+    if kind != "alternating":
+        raise ValueError(f"world.cloth_mesh must be 'grid' or 'alternating', got {kind!r}")
+    I, J = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+    I, J = I.ravel(), J.ravel()
+    pts = np.stack([(I - (nx - 1) / 2) * sx, (J - (ny - 1) / 2) * sy, np.full(I.size, z)], 1)
+    tex = np.stack([I / (nx - 1), J / (ny - 1)], 1)
+    tris = []
+    for i in range(nx - 1):
+        for j in range(ny - 1):
+            a, b, c, d = i * ny + j, (i + 1) * ny + j, (i + 1) * ny + j + 1, i * ny + j + 1
+            tris += [(a, b, c), (a, c, d)] if (i + j) % 2 == 0 else [(a, b, d), (b, c, d)]
+    fmt = lambda x: " ".join(f"{v:.7g}" for v in np.ravel(x))
+    return f'type="direct" point="{fmt(pts)}" element="{fmt(tris)}" texcoord="{fmt(tex)}"'
+
+
 def build_xml(cloth: ClothParams, world: dict) -> str:
     nx, ny = cloth.grid
     sx, sy = cloth.spacing
@@ -63,9 +89,8 @@ def build_xml(cloth: ClothParams, world: dict) -> str:
       <geom type="box" size="{th['half_size'][0]} {th['half_size'][1]} 0.02" rgba=".45 .4 .35 1"/>
     </body>
     {grippers}
-    <flexcomp name="cloth" type="grid" count="{nx} {ny} 1" spacing="{sx} {sy} 1"
-              pos="0 0 {th['height'] + 0.2}" radius="{cloth.radius}" dim="2" mass="{cloth.mass}"
-              material="cloth">
+    <flexcomp name="cloth" {_cloth_mesh(cloth, world, th['height'] + 0.2)}
+              radius="{cloth.radius}" dim="2" mass="{cloth.mass}" material="cloth">
       <edge equality="false"/>
       <contact selfcollide="auto" condim="3" friction="{cloth.friction}" solref="0.01 1"/>
       <elasticity young="{cloth.young}" poisson="{cloth.poisson}" thickness="{cloth.thickness}"

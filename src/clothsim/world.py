@@ -84,7 +84,13 @@ class World:
                 raise SimulationError("regrasp of the lowest point failed: " + r.message)
             # hold the towel spread between both hands before the first lets go, so that it
             # never hangs from the low point near the floor
-            rb.move(HOLDER, [hang + np.array([cfg["initial_position"]["regrasp_offset"], 0.0, 0.0])])
+            side = cfg["initial_position"]["regrasp_side"]
+            if side == "random":
+                side = 1.0 if rng.random() < 0.5 else -1.0
+            elif side not in (1, -1):
+                raise ValueError(f"world.initial_position.regrasp_side must be 1, -1 or 'random', got {side!r}")
+            off = float(side) * cfg["initial_position"]["regrasp_offset"]
+            rb.move(HOLDER, [hang + np.array([off, 0.0, 0.0])])
             rb.release(FREE)
             rb.move(FREE, [cfg["robot"]["home"][FREE]])
             rb.move(HOLDER, [hang])
@@ -104,6 +110,7 @@ class World:
                 rb.rotate(HOLDER, turn)
             settled, _ = sc.settle()
         self.info = {"first_grasp_vertex": first, "lowest_vertex": low, "settled": settled,
+                     "regrasp_offset": off,
                      "present_turn_deg": float(np.degrees(turn))}
         return self.info
 
@@ -113,6 +120,7 @@ class World:
         corner far across and the other over it ("cover": the first corner ends up hidden under
         the second flap, in front of the sheet), and lets go."""
         p = self.cfg["shape_change"]
+        self.shape_info = {"mode": "none", "corners": []}
         if rng.random() >= p["probability"]:
             return "none"
         hc = held_corner(self.scene, self.robot.held[HOLDER], self.cfg["states"]["held_corner_tol"])
@@ -131,9 +139,13 @@ class World:
             over = self.scene.verts[self.scene.corners[first]].copy()
             second = free[0] if first == free[1] else free[1]
             ok = ok and self._fold_corner(second, "forward", 0.0, rng, over=over)
+            carried = [first, second]
         else:
             ok = self._fold_corner(first, mode, rng.uniform(*p["fold_fraction"]), rng)
+            carried = [first]
         self.scene.settle()
+        # which corners the hand carried, in order (for the corner-state tables' diagnostics)
+        self.shape_info = {"mode": mode if ok else "none", "corners": carried}
         return mode if ok else "none"
 
     def _fold_corner(self, k: int, mode: str, fraction: float, rng: np.random.Generator,
@@ -189,6 +201,16 @@ class World:
         hang point, where the holding gripper presents the cloth. Fixed in the robot frame: it
         does not follow the grippers."""
         return orbit_pose(self.cam_cfg, np.asarray(self.cfg["hang_point"], float)[:2], azimuth_offset_deg)
+
+    def face_shown(self) -> int:
+        """+1 when the cloth's material +z face (u x v) is the one the calibrated camera sees,
+        else -1: the two faces mirror the sheet, so the image's left and right swap with them."""
+        sc = self.scene
+        nx, ny = self.cloth.grid
+        P = sc.verts[sc.index]                       # (nx, ny, 3) in grid order
+        n = np.cross(P[1:, :-1] - P[:-1, :-1], P[:-1, 1:] - P[:-1, :-1]).sum((0, 1))
+        eye = self.view_pose(0.0)[:3, 3]
+        return 1 if float(n @ (eye - sc.verts.mean(0))) > 0 else -1
 
     def holder(self) -> int:
         """The arm that presents the cloth: HOLDER, unless only the other arm holds it (after a
