@@ -244,3 +244,40 @@ def test_cover_shape_change_lays_one_flap_over_the_other_corner(tiny_cfg):
         assert land[2] == pytest.approx(first[2] - 0.5 * p["cover_margin"], abs=1e-6)
     finally:
         world.close()
+
+
+def test_alternating_mesh_is_its_own_mirror_image_with_the_grids_vertices(tiny_cfg):
+    """MuJoCo's grid splits every cell along the same diagonal (a chiral sheet); the default mesh
+    alternates them, so the sheet folded on the image's left is the mirror of one folded on its
+    right. Vertices, their order and texture coordinates stay the grid's."""
+    from clothsim.scene import ClothScene
+
+    def tris(sc):
+        m = sc.model
+        el = m.flex_elem[m.flex_elemdataadr[0]:m.flex_elemdataadr[0] + 3 * m.flex_elemnum[0]].reshape(-1, 3)
+        return {tuple(sorted(map(tuple, sc.ij[t]))) for t in el}
+
+    cfg = tiny_cfg("world.cloth_mesh=alternating")
+    grid = ClothScene(cloth_params(cfg["cloth"]), {**cfg["world"], "cloth_mesh": "grid"})
+    alt = ClothScene(cloth_params(cfg["cloth"]), cfg["world"])
+    nx, ny = alt.cloth.grid
+    np.testing.assert_allclose(alt.verts, grid.verts, atol=1e-6)
+    m, g = alt.model, grid.model
+    np.testing.assert_allclose(m.flex_texcoord, g.flex_texcoord, atol=1e-6)
+    assert m.flex_elemnum[0] == g.flex_elemnum[0] == 2 * (nx - 1) * (ny - 1)
+    mirror = lambda T: {tuple(sorted((nx - 1 - i, j) for i, j in t)) for t in T}
+    assert mirror(tris(alt)) == tris(alt)
+    assert mirror(tris(grid)) != tris(grid)
+    # every cloth's mesh is the mirror of itself about one of its midlines
+    from clothsim.configs import compose
+    from omegaconf import OmegaConf
+    for name in ("train", "a", "b", "c", "d"):
+        c = OmegaConf.to_container(compose("generate", [f"cloth={name}"]), resolve=True)
+        sc = ClothScene(cloth_params(c["cloth"]), c["world"])
+        nx, ny = sc.cloth.grid
+        T = tris(sc)
+        mu = {tuple(sorted((nx - 1 - i, j) for i, j in t)) for t in T}
+        mv = {tuple(sorted((i, ny - 1 - j) for i, j in t)) for t in T}
+        assert mu == T or mv == T, name
+    with pytest.raises(ValueError, match="world.cloth_mesh"):
+        ClothScene(cloth_params(cfg["cloth"]), {**cfg["world"], "cloth_mesh": "hex"})

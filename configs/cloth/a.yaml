@@ -2,7 +2,8 @@
 name: a
 width: 0.54        # m (along the grid's x axis)
 height: 0.36       # m
-grid: [26, 18]   # vertices along width, height (>= 3 each)
+grid: [27, 18]   # vertices along width, height (>= 3 each; an even number of cells along one side
+                 # lets the alternating mesh be its own mirror image)
 mass: 0.075         # kg, whole cloth
 young: 1.0e6        # Pa, MuJoCo flex elasticity (Young's modulus)
 poisson: 0.3

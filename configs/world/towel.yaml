@@ -3,7 +3,8 @@ timestep: 0.005          # s (DESIGN.md: discrete integrator, CG solver, 5 ms)
 integrator: discrete
 cloth_mesh: alternating  # grid: MuJoCo's grid flexcomp, every cell split along the same diagonal
                          # (a chiral sheet: folds on the image's left and right differ);
-                         # alternating: neighbouring cells split along opposite diagonals
+                         # alternating: neighbouring cells split along opposite diagonals, the
+                         # mirror of itself about a midline crossed by an even number of cells
 solver: CG
 air_damping: 2.0e-3      # N s/m per vertex dof (model.dof_damping), else the cloth swings ~15 s
 hang_point: [0.0, 0.0, 1.0]   # m: where the holding gripper presents the cloth to the camera
