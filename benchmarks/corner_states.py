@@ -132,7 +132,8 @@ def main():
             modes[r["mode"]] = modes.get(r["mode"], 0) + 1
         print("shape changes:", modes)
         # where each mode leaves hidden forward folds, per image side (the target is per side)
-        hid = {m: [sum(r["with"][k] == 3 for r in ok if r["mode"] == m) for k in (0, 1)] for m in modes}
+        from clothsim.states import FORWARD_HIDDEN
+        hid = {m: [sum(r["with"][k] == FORWARD_HIDDEN for r in ok if r["mode"] == m) for k in (0, 1)] for m in modes}
         print("forward hidden after each shape change (left, right):", hid)
 
 

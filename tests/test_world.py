@@ -265,19 +265,19 @@ def test_alternating_mesh_is_its_own_mirror_image_with_the_grids_vertices(tiny_c
     m, g = alt.model, grid.model
     np.testing.assert_allclose(m.flex_texcoord, g.flex_texcoord, atol=1e-6)
     assert m.flex_elemnum[0] == g.flex_elemnum[0] == 2 * (nx - 1) * (ny - 1)
-    mirror = lambda T: {tuple(sorted((nx - 1 - i, j) for i, j in t)) for t in T}
-    assert mirror(tris(alt)) == tris(alt)
-    assert mirror(tris(grid)) != tris(grid)
+    def mirror(T, nx, ny, axis):      # reflect the triangles' grid cells about a midline
+        f = (lambda i, j: (nx - 1 - i, j)) if axis == 0 else (lambda i, j: (i, ny - 1 - j))
+        return {tuple(sorted(f(i, j) for i, j in t)) for t in T}
+
+    assert mirror(tris(alt), nx, ny, 0) == tris(alt)
+    assert mirror(tris(grid), nx, ny, 0) != tris(grid)
     # every cloth's mesh is the mirror of itself about one of its midlines
     from clothsim.configs import compose
     from omegaconf import OmegaConf
     for name in ("train", "a", "b", "c", "d"):
         c = OmegaConf.to_container(compose("generate", [f"cloth={name}"]), resolve=True)
         sc = ClothScene(cloth_params(c["cloth"]), c["world"])
-        nx, ny = sc.cloth.grid
         T = tris(sc)
-        mu = {tuple(sorted((nx - 1 - i, j) for i, j in t)) for t in T}
-        mv = {tuple(sorted((i, ny - 1 - j) for i, j in t)) for t in T}
-        assert mu == T or mv == T, name
+        assert mirror(T, *sc.cloth.grid, 0) == T or mirror(T, *sc.cloth.grid, 1) == T, name
     with pytest.raises(ValueError, match="world.cloth_mesh"):
         ClothScene(cloth_params(cfg["cloth"]), {**cfg["world"], "cloth_mesh": "hex"})

@@ -68,6 +68,9 @@ class World:
         """Crumple, grasp a random point, lift, grasp the lowest point, release the first."""
         sc, rb, cfg = self.scene, self.robot, self.cfg
         hang = np.asarray(cfg["hang_point"], float)
+        side = cfg["initial_position"]["regrasp_side"]
+        if side != "random" and side not in (1, -1):
+            raise ValueError(f"world.initial_position.regrasp_side must be 1, -1 or 'random', got {side!r}")
         self.crumple(rng)
         with self._scripted():
             first = int(rng.integers(sc.nvert))
@@ -84,11 +87,8 @@ class World:
                 raise SimulationError("regrasp of the lowest point failed: " + r.message)
             # hold the towel spread between both hands before the first lets go, so that it
             # never hangs from the low point near the floor
-            side = cfg["initial_position"]["regrasp_side"]
             if side == "random":
                 side = 1.0 if rng.random() < 0.5 else -1.0
-            elif side not in (1, -1):
-                raise ValueError(f"world.initial_position.regrasp_side must be 1, -1 or 'random', got {side!r}")
             off = float(side) * cfg["initial_position"]["regrasp_offset"]
             rb.move(HOLDER, [hang + np.array([off, 0.0, 0.0])])
             rb.release(FREE)
