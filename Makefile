@@ -147,7 +147,7 @@ plots: $(STAMP)
 	$(PY) scripts/plot_training.py outputs/runs/local_patch outputs/runs/local_patch_ft outputs/runs/global_fcn outputs/runs/edge_unet outputs/runs/edge_unet_ft outputs/runs/local_patch_scale outputs/runs/edge_unet_scale --out docs/training_curves.png
 
 dataset-size: $(STAMP)
-	$(PY) scripts/dataset_size.py --model edge_unet --sizes 1 2 4 8 16 32 --minutes 4
+	$(PY) scripts/dataset_size.py --model local_patch --sizes 1 2 4 8 16 32 --minutes 4
 
 table3: train-all finetune finetune-scale evaluate plots
 

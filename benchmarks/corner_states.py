@@ -93,9 +93,8 @@ def main():
     from tqdm import tqdm
     for cloth in a.cloths:
         f = out / f"{cloth}.jsonl"
-        done = set()
-        if f.exists():
-            done = {json.loads(l)["i"] for l in f.read_text().splitlines() if l.strip()}
+        from clothsim.dataset import read_jsonl, write_json_atomic
+        done = {r["i"] for r in read_jsonl(f, repair=not a.report_only)}
         from omegaconf import OmegaConf
         from clothsim.configs import compose
         cfg = OmegaConf.to_container(compose("generate", [f"cloth={cloth}", *a.override]), resolve=True)
@@ -106,7 +105,7 @@ def main():
             raise SystemExit(f"{f} was made under another world/cloth configuration ({cf}); "
                              f"use another --out or delete both files")
         if not cf.exists() and not a.report_only:
-            cf.write_text(json.dumps(made, indent=1, sort_keys=True))
+            write_json_atomic(cf, made)
         todo = [(cfg, i, a.seed) for i in range(a.n) if i not in done]
         if todo and not a.report_only:
             with mp.get_context("spawn").Pool(a.workers) as pool, f.open("a") as fh:
@@ -117,7 +116,8 @@ def main():
         f = out / f"{cloth}.jsonl"
         if not f.exists():
             continue
-        rows = [json.loads(l) for l in f.read_text().splitlines() if l.strip()]
+        from clothsim.dataset import read_jsonl
+        rows = read_jsonl(f)
         ok = [r for r in rows if not r.get("failed")]
         print(f"\n=== cloth {cloth}: {len(ok)} initial positions ({len(rows) - len(ok)} failed after retries); "
               f"held point is a corner in {100 * np.mean([r['held_corner'] >= 0 for r in ok]):.1f} %; "

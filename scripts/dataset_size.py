@@ -26,6 +26,8 @@ def main():
     a = ap.parse_args()
     from plot_training import epochs
 
+    from clothsim.dataset import write_json_atomic
+
     out = Path(a.out)
     results = []
     res_file = out / f"{a.model}.json"
@@ -48,13 +50,13 @@ def main():
                         "best_val_acc": float(m["val/acc"][1].max()), "best_val_loss": float(m["val/loss"][1].min()),
                         "run": str(run)})
         out.mkdir(parents=True, exist_ok=True)
-        res_file.write_text(json.dumps(results, indent=2))
+        write_json_atomic(res_file, results)      # the resume state: a kill leaves the old or new file
     import yaml
     for r in results:
         c = yaml.safe_load((Path(r["run"]) / "config.yaml").read_text())
         r["frames"] = r["configurations"] * int(c["data"]["views"])
     results.sort(key=lambda r: r["configurations"])
-    res_file.write_text(json.dumps(results, indent=2))
+    write_json_atomic(res_file, results)
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

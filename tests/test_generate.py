@@ -115,3 +115,31 @@ def test_killed_run_resumes_without_duplicates_or_losses(tiny_cfg, tmp_path):
     G.generate(tiny_cfg("data.configurations=4"), tmp_path / "ref", progress=False)
     _same(_arrays(out), _arrays(tmp_path / "ref"))
     assert json.loads((out / "manifest.json").read_text())["complete"]
+
+
+def test_jsonl_rows_survive_a_cut_last_line_and_nothing_else(tmp_path):
+    """The append-only result files (corner-state rows, cached attempts) after a kill mid-write."""
+    from clothsim.dataset import read_jsonl
+
+    f = tmp_path / "rows.jsonl"
+    assert read_jsonl(f) == []
+    f.write_text('{"i": 0}\n{"i": 1}\n{"i": 2, "sta')
+    assert read_jsonl(f) == [{"i": 0}, {"i": 1}]
+    assert f.read_text().endswith('"sta')                 # reading alone changes nothing
+    assert read_jsonl(f, repair=True) == [{"i": 0}, {"i": 1}]
+    assert f.read_text() == '{"i": 0}\n{"i": 1}\n'        # the cut line is gone; appends start clean
+    f.write_text('{"i": 0}\n{"i": 1}')                    # whole, but without its newline
+    assert read_jsonl(f, repair=True) == [{"i": 0}, {"i": 1}] and f.read_text().endswith("}\n")
+    f.write_text('{"i": 0}\nnot json\n{"i": 2}\n')        # damage that is not a cut: an error
+    with pytest.raises(ValueError, match="line 2"):
+        read_jsonl(f)
+
+
+def test_atomic_writes_leave_no_file_when_the_write_fails(tmp_path):
+    from clothsim.dataset import write_json_atomic
+
+    p = tmp_path / "manifest.json"
+    write_json_atomic(p, {"a": 1})
+    with pytest.raises(TypeError):
+        write_json_atomic(p, {"a": object()})            # not JSON-serialisable, mid-write
+    assert json.loads(p.read_text()) == {"a": 1} and list(tmp_path.iterdir()) == [p]

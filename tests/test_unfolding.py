@@ -265,14 +265,54 @@ def test_cached_attempts_are_keyed_by_config_and_models(tmp_path, eval_cfg):
 
     c = dict(eval_cfg)
     a = fingerprint(c)
-    assert a == fingerprint(dict(eval_cfg))
+    # how the attempts are run (workers, output folder) is not what they depend on
+    assert a == fingerprint({**c, "episodes": {**c["episodes"], "workers": 7}, "out": str(tmp_path)})
     pol = {**c["policy"], "max_rotations": c["policy"]["max_rotations"] + 1}
     assert fingerprint({**c, "policy": pol}) != a
-    m = tmp_path / "own.onnx"
-    m.write_bytes(b"x")
-    b = fingerprint({**c, "models": {**c["models"], "own": str(m)}})
-    m.write_bytes(b"yy")                       # a retrained model: its cached attempts are stale
-    assert fingerprint({**c, "models": {**c["models"], "own": str(m)}}) != b
+    own, loc = tmp_path / "own.onnx", tmp_path / "local.onnx"
+    own.write_bytes(b"x")
+    loc.write_bytes(b"x")
+    c = {**c, "models": {**c["models"], "own": str(own), "local": str(loc)}}
+    b, b_fused = fingerprint(c, "own"), fingerprint(c, "fused")
+    own.write_bytes(b"yy")                     # a retrained model: its cached attempts are stale
+    assert fingerprint(c, "own") != b
+    assert fingerprint(c, "fused") == b_fused  # ... and only its own
+    loc.write_bytes(b"zzz")
+    assert fingerprint(c, "fused") != b_fused
+
+
+def test_cached_attempts_survive_a_cut_last_line(tmp_path, eval_cfg, monkeypatch):
+    """A run killed mid-write leaves a cut line; the rerun keeps the whole records, does not redo
+    them, and its own appends start on a new line."""
+    import json
+
+    from unfolding import episodes
+
+    cfg = dict(eval_cfg)
+    fp = episodes.fingerprint(cfg, "oracle")
+    cache = tmp_path / "attempts.jsonl"
+    rec = lambda seed: {"cloth": "train", "method": "oracle", "seed": seed, "fingerprint": fp, "coverage": 0.5}
+    cache.write_text(json.dumps(rec(1)) + "\n" + json.dumps(rec(2))[:20])
+    ran = []
+
+    class InProcessPool:  # runs the tasks in this process, in order
+        def __init__(self, *a, **k): pass
+        def __enter__(self): return self
+        def __exit__(self, *a): return False
+        def imap_unordered(self, fn, tasks):
+            for t in tasks:
+                ran.append(t[2])
+                yield {**rec(t[2]), "coverage": 0.9}
+
+    class Ctx:
+        Pool = InProcessPool
+
+    monkeypatch.setattr("multiprocessing.get_context", lambda kind: Ctx)
+    out = episodes.run_attempts(cfg, [("train", "oracle", 1, False), ("train", "oracle", 2, False)], 1, cache)
+    assert ran == [2]                           # seed 1 came from the cache, the cut seed 2 was redone
+    assert sorted(r["seed"] for r in out) == [1, 2]
+    rows = [json.loads(l) for l in cache.read_text().splitlines()]
+    assert [r["seed"] for r in rows] == [1, 2] and rows[1]["coverage"] == 0.9
 
 
 @pytest.mark.slow

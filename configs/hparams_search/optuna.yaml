@@ -1,6 +1,6 @@
 # @package _global_
 # python train.py -m hparams_search=optuna [model=...]: maximise val/acc (training towel's
-# validation configurations only) over the learning rate and width.
+# validation configurations only) over the learning rate and batch size.
 defaults:
   - override /hydra/sweeper: optuna
 optimized_metric: val/acc

@@ -25,12 +25,14 @@ def config_path(out, index: int) -> Path:
     return Path(out) / f"cfg_{index:06d}.npz"
 
 
-def write_npz_atomic(path, arrays: dict, compressed: bool = True) -> None:
+def _write_atomic(path, write, mode: str) -> None:
+    """Write to a temp file in the same folder, fsync, then rename: a reader sees the old file or
+    the whole new one, never a part."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
     try:
-        with os.fdopen(fd, "wb") as f:
-            (np.savez_compressed if compressed else np.savez)(f, **arrays)
+        with os.fdopen(fd, mode) as f:
+            write(f)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -40,12 +42,42 @@ def write_npz_atomic(path, arrays: dict, compressed: bool = True) -> None:
         raise
 
 
+def write_npz_atomic(path, arrays: dict, compressed: bool = True) -> None:
+    _write_atomic(path, lambda f: (np.savez_compressed if compressed else np.savez)(f, **arrays), "wb")
+
+
 def write_json_atomic(path, obj) -> None:
+    _write_atomic(path, lambda f: json.dump(obj, f, indent=2, sort_keys=True), "w")
+
+
+def read_jsonl(path, repair: bool = False) -> list[dict]:
+    """Rows of an append-only JSON-lines file. A run killed mid-write leaves a cut last line: it
+    is dropped (and, with repair=True, cut from the file so that appends start on a fresh line).
+    A bad line anywhere else is an error, not something to skip."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(obj, f, indent=2, sort_keys=True)
-    os.replace(tmp, path)
+    if not path.exists():
+        return []
+    raw = path.read_bytes()
+    lines = raw.split(b"\n")
+    rows, good = [], 0
+    for k, line in enumerate(lines):
+        if not line.strip():
+            good += len(line) + 1
+            continue
+        try:
+            rows.append(json.loads(line))
+        except json.JSONDecodeError:
+            if any(l.strip() for l in lines[k + 1:]):
+                raise ValueError(f"{path}: line {k + 1} is not JSON (and is not the last line)") from None
+            if repair:
+                with path.open("r+b") as f:
+                    f.truncate(good)
+            return rows
+        good += len(line) + 1
+    if repair and raw and not raw.endswith(b"\n"):
+        with path.open("ab") as f:
+            f.write(b"\n")
+    return rows
 
 
 def clean_temp(out) -> None:

@@ -16,12 +16,17 @@ def disk(r: int) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * int(r) + 1, 2 * int(r) + 1))
 
 
+# HSV value below which a pixel is too dark to be paint: only the unlit gaps between layers
+# (the renderer's paint is never this dark); not a paper number, so not a config key.
+PAINT_MIN_VALUE = 40
+
+
 def paint_mask(rgb: np.ndarray, cfg) -> np.ndarray:
     """Colour segmentation of the painted hem (the only use of colour in the project)."""
     hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
     h0, h1 = cfg["paint_hue"]
     return (hsv[..., 0] >= h0) & (hsv[..., 0] <= h1) & (hsv[..., 1] >= cfg["paint_min_saturation"]) \
-        & (hsv[..., 2] >= 40)
+        & (hsv[..., 2] >= PAINT_MIN_VALUE)
 
 
 def near(mask: np.ndarray, radius: int) -> np.ndarray:

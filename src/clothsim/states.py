@@ -22,6 +22,10 @@ from .labels import visible
 
 REAL_CORNER, BACKWARD, FORWARD_VISIBLE, FORWARD_HIDDEN, UNKNOWN = range(5)
 STATE_NAMES = ("real_corner", "folded_backward", "forward_visible", "forward_hidden", "unknown")
+# Rule 5's line-of-sight radius, in grid spacings: wide enough that a ray through c meets at least
+# one vertex of a sheet lying behind it, narrow enough not to reach round c's own flap. Part of the
+# mesh discretisation, not a tolerance of the state definition (those are config).
+LINE_OF_SIGHT_SPACINGS = 1.5
 
 
 def held_corner(scene, held: np.ndarray, tol: float) -> int:
@@ -66,7 +70,7 @@ def lateral_states(scene, held_by_holder: np.ndarray, K, T_wc, depth_true, cfg) 
             rec["state"] = FORWARD_VISIBLE
         else:
             rest = np.linalg.norm(mat - mat[cv], axis=1) >= g
-            r_px = K[0, 0] * 1.5 * max(scene.cloth.spacing) / z[cv]
+            r_px = K[0, 0] * LINE_OF_SIGHT_SPACINGS * max(scene.cloth.spacing) / z[cv]
             near_ray = rest & (np.linalg.norm(uv - uv[cv], axis=1) <= r_px)
             behind = near_ray & (z > z[cv] + cfg["layer_gap"])
             rec["state"] = FORWARD_HIDDEN if behind.any() else BACKWARD

@@ -134,7 +134,9 @@ def run_perception(cfg, extra: dict | None = None) -> dict:
     from .viz import edge_panel, save_png
 
     log = logging.getLogger("evaluate")
-    paths = {k: Path(v) for k, v in cfg.models.items() if v}
+    # Table 3 reads the edge classifiers only (the corner-state and Hough models are for the
+    # closed loop, which checks its own)
+    paths = {k: Path(v) for k, v in cfg.models.items() if v and k in ("local", "global", "own", "forest_edges")}
     missing = [f"{k}: {p}" for k, p in paths.items() if not p.is_file()]
     if missing:
         raise FileNotFoundError("missing ONNX models (train them with train.py, or point models.<name> at "
@@ -144,7 +146,13 @@ def run_perception(cfg, extra: dict | None = None) -> dict:
     methods = tuple(m for m in ("local", "global", "own") if m in pipe.available)
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
-    train_seeds = dataset_seeds(cfg.validation.dataset_dir) if Path(cfg.validation.dataset_dir).is_dir() else set()
+    train_seeds = set()
+    if Path(cfg.validation.dataset_dir).is_dir():
+        train_seeds = dataset_seeds(cfg.validation.dataset_dir)
+    else:
+        log.warning("training dataset %s is not on disk: the test frames' seeds cannot be checked "
+                    "against it (they differ by construction: test_seed vs the dataset's seed)",
+                    cfg.validation.dataset_dir)
 
     # beta on the training towel's validation configurations only
     betas = list(cfg.validation.betas)

@@ -32,19 +32,20 @@ def step_record(decision, info) -> dict:
     return rec
 
 
-def draw(obs, decision, edges, size: int = 200) -> np.ndarray:
-    """A small RGB picture of the frame: depth band, edge classes, lateral states and the action."""
+def draw(obs, decision, edges, *, gamma: float, threshold: float, size: int = 200) -> np.ndarray:
+    """A small RGB picture of the frame: depth band Z_EE +- gamma, edges (physical when
+    P > threshold), lateral states and the action."""
     import cv2
 
     d = obs["depth"]
     z = z_ee_from(obs["extrinsics"], obs["gripper_poses"][0 if obs["grippers_closed"][0] else 1])
     img = np.zeros(d.shape + (3,), np.uint8)
-    band = (d > 0) & (np.abs(d - z) < 0.35)
-    g = np.clip(255 - (d - z + 0.35) / 0.7 * 200, 40, 255).astype(np.uint8)
+    band = (d > 0) & (np.abs(d - z) < gamma)
+    g = np.clip(255 - (d - z + gamma) / (2 * gamma) * 200, 40, 255).astype(np.uint8)
     img[band] = np.stack([g, g, g], -1)[band]
     if edges is not None:
         rows, cols, prob = edges
-        img[rows, cols] = np.where((prob > 0.5)[:, None], [[40, 220, 40]], [[230, 40, 40]])
+        img[rows, cols] = np.where((prob > threshold)[:, None], [[40, 220, 40]], [[230, 40, 40]])
     if decision.analysis is not None:
         for s in ("left", "right"):
             lat = decision.analysis[s]
@@ -83,7 +84,8 @@ def run_attempt(env, controller, seed: int, record: bool = False) -> dict:
         decision = controller.policy.act(obs, edges)
         steps.append(step_record(decision, info))
         if record:
-            frames.append(draw(obs, decision, edges))
+            frames.append(draw(obs, decision, edges, gamma=controller.policy.gamma,
+                               threshold=float(controller.policy.cfg["corners"]["threshold"])))
         if decision.action is None:
             done = True
             break
@@ -151,10 +153,12 @@ def _task(task):
     return r
 
 
-def fingerprint(cfg: dict) -> str:
+def fingerprint(cfg: dict, method: str | None = None) -> str:
     """What an attempt's result depends on besides its seed: the world, camera, cloths, policy and
     model files, and the source of the packages that run it. Cached attempts made under another
-    fingerprint are not reused."""
+    fingerprint are not reused. With a method, only that method's model files count (adding a
+    method to a run leaves the others' cached attempts valid); without, those of every method
+    in cfg.episodes.methods."""
     import hashlib
 
     h = hashlib.sha256()
@@ -162,7 +166,8 @@ def fingerprint(cfg: dict) -> str:
     h.update(json.dumps({k: cfg.get(k) for k in keys}, sort_keys=True, default=str).encode())
     from .controller import NEEDS
 
-    used = {k for m in (cfg.get("episodes") or {}).get("methods", NEEDS) for k in NEEDS.get(m, ())}
+    methods = [method] if method is not None else (cfg.get("episodes") or {}).get("methods", NEEDS)
+    used = {k for m in methods for k in NEEDS.get(m, ())}
     if (cfg.get("policy") or {}).get("pattern", "geometric") != "geometric":
         used.add("corner_state")
     for k, v in sorted((cfg.get("models") or {}).items()):
@@ -185,15 +190,16 @@ def run_attempts(cfg: dict, tasks: list, workers: int, cache: Path | None = None
 
     from tqdm import tqdm
 
+    from clothsim.dataset import read_jsonl
+
     done, stale = {}, 0
-    fp = fingerprint(cfg)
+    fps = {m: fingerprint(cfg, m) for m in {t[1] for t in tasks}}
     if cache is not None and cache.exists():
-        for line in cache.read_text().splitlines():
-            try:
-                r = json.loads(line)
-            except json.JSONDecodeError:
-                continue  # a line cut by an interrupted run
-            if r.get("fingerprint") != fp:
+        # a line cut by an interrupted run is dropped, and cut from the file before appending
+        for r in read_jsonl(cache, repair=True):
+            if r.get("method") not in fps:
+                continue  # a method this run does not ask for
+            if r.get("fingerprint") != fps[r["method"]]:
                 stale += 1
                 continue
             done[(r["cloth"], r["method"], r["seed"])] = r
@@ -208,7 +214,7 @@ def run_attempts(cfg: dict, tasks: list, workers: int, cache: Path | None = None
         try:
             with ctx.Pool(max(1, int(workers)), initializer=_worker_init, initargs=(cfg,)) as pool:
                 for r in tqdm(pool.imap_unordered(_task, todo), total=len(todo), desc=desc):
-                    r["fingerprint"] = fp
+                    r["fingerprint"] = fps[r["method"]]
                     results.append(r)
                     if f is not None:
                         f.write(json.dumps({k: v for k, v in r.items() if k != "frames"}) + "\n")

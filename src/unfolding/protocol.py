@@ -23,10 +23,16 @@ def check_disjoint(cfg, seeds: list[int]) -> None:
 
     dirs = [Path(cfg["validation"]["dataset_dir"])] + [
         Path(str(cfg["test_dir"]).replace("{cloth}", k)) for k in cfg["cloths"]]
-    used = set()
+    used, absent = set(), []
     for d in dirs:
         if d.is_dir():
             used |= dataset_seeds(d)
+        else:
+            absent.append(str(d))
+    if absent:
+        import logging
+        logging.getLogger(__name__).warning("datasets not on disk, their seeds not checked against the attempts': %s",
+                                            ", ".join(absent))
     clash = sorted(set(seeds) & used)
     if clash:
         raise RuntimeError(f"attempt seeds {clash[:5]} are configuration seeds of a dataset; "
