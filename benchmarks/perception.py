@@ -41,13 +41,19 @@ def main():
     from edgenet.preprocess import cloth_box, crop, edges, pad_for_patches, patches
     from edgenet.runtime import OnnxPerception
 
+    from omegaconf import OmegaConf
+
+    from clothsim.configs import compose
+    ev = OmegaConf.to_container(compose("evaluate", []), resolve=True)   # beta, threshold
     dirs = {"local_patch": Path(a.local), "global_fcn": Path(a.global_), "edge_unet": Path(a.own)}
     ck = {k: next((d / "checkpoints").glob("best-*.ckpt")) for k, d in dirs.items()}
     mods = {k: load_checkpoint(v) for k, v in ck.items()}
     pp = mods["edge_unet"].pp
-    torch_p = Perception(pp, local=mods["local_patch"].net, global_=mods["global_fcn"].net, own=mods["edge_unet"].net)
+    torch_p = Perception(pp, local=mods["local_patch"].net, global_=mods["global_fcn"].net, own=mods["edge_unet"].net,
+                         beta=ev["beta"], threshold=ev["threshold"])
     onnx_p = OnnxPerception(local=dirs["local_patch"] / "model.onnx", global_=dirs["global_fcn"] / "model.onnx",
-                            own=dirs["edge_unet"] / "model.onnx", threads=a.threads)
+                            own=dirs["edge_unet"] / "model.onnx", threads=a.threads, beta=ev["beta"],
+                            threshold=ev["threshold"])
     fr = load_frames(a.dataset, pp, configurations=a.frames, views=1, progress=False)
     frames = [(fr.depth_mm[i].astype(np.float32) / 1000, float(fr.z_ee[i])) for i in range(len(fr))]
     n_edges = [int(edges(d, z, pp).sum()) for d, z in frames]

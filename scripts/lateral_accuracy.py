@@ -32,7 +32,7 @@ def main():
     from edgenet.runtime import OnnxPerception
     cfg = OmegaConf.to_container(compose("evaluate", []), resolve=True)
     ccfg, gamma = cfg["policy"]["corners"], cfg["world"]["labels"]["gamma"]
-    perc = OnnxPerception(own=a.own, threshold=cfg["threshold"])
+    perc = OnnxPerception(own=a.own, beta=cfg["beta"], threshold=cfg["threshold"])
     sm = None
     if a.state_model:
         from unfolding.statenet import CornerStateModel

@@ -12,7 +12,12 @@ def test_every_cloth_config_is_valid(full_cfg):
         c = cloth_params(full_cfg(f"cloth={name}")["cloth"])
         sizes[name] = c
     # the table, fixed here so that nobody tunes it
-    assert (sizes["train"].width, sizes["train"].height, sizes["train"].mass) == (0.50, 0.34, 0.060)
+    table = {"train": (0.50, 0.34, 0.060, 1e6, 1.0e-3), "a": (0.54, 0.36, 0.075, 1e6, 1.2e-3),
+             "b": (0.30, 0.24, 0.030, 3e5, 0.8e-3), "c": (0.60, 0.40, 0.120, 2e6, 1.5e-3),
+             "d": (0.30, 0.30, 0.045, 6e5, 1.2e-3)}
+    for name, row in table.items():
+        c = sizes[name]
+        assert (c.width, c.height, c.mass, c.young, c.thickness) == pytest.approx(row, rel=1e-12), name
     assert sizes["b"].young < sizes["train"].young < sizes["c"].young  # b softest, c stiffest
     assert sizes["c"].width * sizes["c"].height > sizes["a"].width * sizes["a"].height
 

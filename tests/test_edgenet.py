@@ -167,7 +167,11 @@ def test_edge_set_at_inference_equals_the_datasets(tiny_dataset):
 def test_train_fast_dev_run(model, tiny_dataset, tmp_path):
     from edgenet.training import run
 
-    run(_train_cfg(tiny_dataset, tmp_path, f"model={model}", "debug=fast", "logger=[]"))
+    metric = run(_train_cfg(tiny_dataset, tmp_path, f"model={model}", "debug=fast", "logger=[]"))
+    # one training and one validation batch ran: the validation metric exists and is a number;
+    # a smoke run leaves no checkpoint and no export behind
+    assert metric is not None and np.isfinite(metric)
+    assert not list(tmp_path.rglob("*.ckpt")) and not list(tmp_path.rglob("*.onnx"))
 
 
 def test_unknown_config_key_is_an_error(tiny_dataset, tmp_path):
@@ -196,13 +200,15 @@ def test_checkpoints_resume_export_and_runtime_in_a_fresh_process(tiny_dataset, 
     for model in ("local_patch", "global_fcn", "edge_unet"):
         out = tmp_path / model
         metric = run(_train_cfg(tiny_dataset, out, f"model={model}", *_short()))
-        assert 0.0 <= metric <= 1.0
         ck = out / "checkpoints"
         best = next(ck.glob("best-*.ckpt"))
         assert (ck / "last.ckpt").is_file() and (out / "model.onnx").is_file()
         assert (out / "tensorboard").is_dir() and (out / "csv" / "metrics.csv").is_file()
         ckd = torch.load(best, weights_only=True)     # plain containers only
         assert ckd["hyper_parameters"]["net"]["name"] == model
+        # the metric returned to sweepers is the best checkpoint's validation accuracy
+        mc = next(v for k, v in ckd["callbacks"].items() if k.startswith("ModelCheckpoint"))
+        assert metric == pytest.approx(float(mc["best_model_score"]))
         exports[model] = (load_checkpoint(best), out / "model.onnx")
     # resume from last.ckpt for one more epoch, into a new run directory
     last = tmp_path / "edge_unet" / "checkpoints" / "last.ckpt"
@@ -220,7 +226,7 @@ def test_checkpoints_resume_export_and_runtime_in_a_fresh_process(tiny_dataset, 
         run(_train_cfg(tiny_dataset, tmp_path / "ft2", "model=edge_unet", *_short(f"init_from={best_local}")))
 
     per = Perception(exports["edge_unet"][0].pp, local=exports["local_patch"][0].net,
-                     global_=exports["global_fcn"][0].net, own=exports["edge_unet"][0].net)
+                     global_=exports["global_fcn"][0].net, own=exports["edge_unet"][0].net, beta=0.6, threshold=0.5)
     c = np.load(next(Path(tiny_dataset).glob("cfg_*.npz")))
     depth = c["depth_mm"][0].astype(np.float32) / 1000
     z = float(c["z_ee"][0])
@@ -244,7 +250,7 @@ import sys, json, numpy as np
 sys.modules['torch'] = None          # the runtime must not need torch
 from edgenet.runtime import OnnxPerception
 p = OnnxPerception(local={str(exports['local_patch'][1])!r}, global_={str(exports['global_fcn'][1])!r},
-                   own={str(exports['edge_unet'][1])!r})
+                   own={str(exports['edge_unet'][1])!r}, beta=0.6, threshold=0.5)
 vd, probs = p.probabilities(np.load({str(tmp_path / 'depth.npy')!r}), {z!r})
 print(json.dumps({{k: v.tolist() for k, v in probs.items()}}))
 """
@@ -271,11 +277,11 @@ def test_bad_checkpoints_and_models_are_clear_errors(tmp_path):
     with pytest.raises(ValueError, match="not an edgenet Lightning checkpoint"):
         load_checkpoint(foreign)
     with pytest.raises(FileNotFoundError, match="does not exist"):
-        OnnxPerception(own=tmp_path / "none.onnx")
+        OnnxPerception(own=tmp_path / "none.onnx", beta=0.6, threshold=0.5)
     bad = tmp_path / "bad.onnx"
     bad.write_bytes(b"\x00" * 10)
     with pytest.raises(ValueError, match="not a loadable ONNX model"):
-        OnnxPerception(own=bad)
+        OnnxPerception(own=bad, beta=0.6, threshold=0.5)
 
 
 _SHORT_CLI = ["trainer.max_epochs=1", "datamodule.train_batches=2", "datamodule.val_frames=1",
@@ -327,6 +333,7 @@ def test_scale_augmentation_relabels_canny_edges_of_the_resized_crop(tiny_datase
     p0, y0 = PatchBatches(fr, pp, 50, 8, 1, 0)[0]
     p1, y1 = PatchBatches(fr, pp, 50, 8, 1, 0, scale=(0.6, 1.25))[0]
     assert p1.shape == p0.shape and torch.equal(y0, y1)     # same pixels, zoomed context
+    assert not torch.equal(p0, p1)                          # ... and the context did change
 
 
 def test_train_generates_a_missing_dataset(tmp_path):

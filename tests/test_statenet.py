@@ -76,6 +76,9 @@ def test_train_export_and_runtime_agree(tiny_dataset, tmp_path):  # noqa: F811
     assert metric is not None and 0.0 <= metric <= 1.0
     ckpts = sorted((tmp_path / "run").rglob("best-*.ckpt")) or sorted(tmp_path.rglob("best-*.ckpt"))
     assert ckpts, list(tmp_path.rglob("*"))
+    mc = next(v for k, v in torch.load(ckpts[-1], weights_only=True)["callbacks"].items()
+              if k.startswith("ModelCheckpoint"))
+    assert metric == pytest.approx(float(mc["best_model_score"]))  # what sweepers get is the best epoch's
     onnx_path = next(tmp_path.rglob("model.onnx"))
     onnx.checker.check_model(onnx.load(onnx_path))
     module = load_checkpoint(ckpts[0])

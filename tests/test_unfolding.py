@@ -250,9 +250,11 @@ def test_controller_rejects_bad_frames():
 
 def test_controller_needs_its_models(tmp_path, eval_cfg):
     with pytest.raises(FileNotFoundError, match="does not exist"):
-        Controller(models={"own": tmp_path / "missing.onnx"}, method="own", policy=eval_cfg["policy"])
+        Controller(models={"own": tmp_path / "missing.onnx"}, method="own", policy=eval_cfg["policy"],
+                   beta=eval_cfg["beta"], threshold=eval_cfg["threshold"])
     with pytest.raises(ValueError, match="method must be one of"):
-        Controller(models={}, method="oracle", policy=eval_cfg["policy"])
+        Controller(models={}, method="oracle", policy=eval_cfg["policy"], beta=eval_cfg["beta"],
+                   threshold=eval_cfg["threshold"])
     ctl = OracleController.from_config(eval_cfg)
     obs = {"depth": np.full((424, 512), 0.8, np.float32), "intrinsics": np.eye(3), "extrinsics": np.eye(4),
            "gripper_poses": np.zeros((2, 7)), "grippers_closed": np.array([1, 0])}

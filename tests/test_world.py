@@ -49,7 +49,11 @@ def test_grasp_fails_and_says_so_far_from_the_cloth(world):
 
 def test_reach_limit_is_optional(world):
     w, _ = world
-    w.robot.cfg["reach"]["enabled"] = True
+    reach = w.robot.cfg["reach"]
+    assert not reach["enabled"]                     # off by default: any target is reached
+    far = np.asarray(reach["center"], float) + [reach["radius"] + 0.05, 0.0, 0.0]
+    assert w.robot.move(FREE, [far]).ok and np.linalg.norm(w.robot.pos(FREE) - far) < 0.01
+    reach["enabled"] = True
     with pytest.raises(ActionError, match="out of reach"):
         w.robot.move(FREE, [[3.0, 0, 1.0]])
 
@@ -89,6 +93,9 @@ def test_follow_edge_and_unfold_hold_two_corners(world):
     path = np.stack([start, start + [0, 0, -0.05], start + [0, 0, -0.1]])
     r = rb.follow_edge(FREE, path)
     assert r.ok and rb.holding(FREE)
+    # the pinch ended where the path ends, and the cloth came along (a held vertex is there)
+    assert np.linalg.norm(rb.pos(FREE) - path[-1]) < 0.01
+    assert np.linalg.norm(sc.verts[rb.held[FREE]] - path[-1], axis=1).min() < cfg["world"]["robot"]["patch_radius"] + 0.01
 
 
 # --- the state rule, on hand-made shapes (no physics) ---------------------------------------------

@@ -14,6 +14,11 @@ from . import losses
 from .frames import PHYSICAL
 from .models import BUILDERS
 from .perception import global_physical, prob_global_box, prob_local, prob_own_box
+
+# Training-time validation scores a pixel physical when its physical probability is above 0.5:
+# the two-class argmax (for the global net, over its normalised physical-vs-non-physical score),
+# which needs no tuning. The fused decision threshold is evaluate.yaml's `threshold`.
+ARGMAX = 0.5
 from .preprocess import Preprocess, cloth_box, crop
 
 OPTIMIZERS = {"adam": torch.optim.Adam, "adamw": torch.optim.AdamW, "sgd": torch.optim.SGD}
@@ -94,7 +99,7 @@ class EdgeModule(pl.LightningModule):
             x = fr.x[k].astype(np.float32)
             vd = fr.labels[k] > 0
             p = self.frame_probabilities(x, vd)
-            img = edge_panel(x, vd, p, fr.labels[k], self.pp)
+            img = edge_panel(x, vd, p, fr.labels[k], self.pp, ARGMAX)
             exp.add_image(f"val_edges/{k}", img, self.global_step, dataformats="HWC")
 
 
@@ -152,7 +157,7 @@ class GlobalFCNModule(EdgeModule):
     def _acc(self, metric, out, y):
         m = y > 0
         if m.any():
-            metric.update((global_physical(out)[m] > 0.5).long(), (y[m] == PHYSICAL).long())
+            metric.update((global_physical(out)[m] > ARGMAX).long(), (y[m] == PHYSICAL).long())
 
     def validation_step(self, batch, _):
         x, y, _exact = batch

@@ -46,8 +46,8 @@ class Perception(EdgePipeline):
     """Trained torch networks behind the shared pipeline (edgenet.runtime is the ONNX twin).
     Any of local / global_ / own may be None."""
 
-    def __init__(self, pp: Preprocess, *, local=None, global_=None, own=None, beta: float = 0.6,
-                 threshold: float = 0.5):
+    def __init__(self, pp: Preprocess, *, local=None, global_=None, own=None, beta: float,
+                 threshold: float):
         self.pp, self.local, self.global_, self.own = pp, local, global_, own
         self.beta, self.threshold = float(beta), float(threshold)
         self.available = tuple(n for n, m in (("local", local), ("global", global_), ("own", own)) if m is not None)

@@ -36,9 +36,11 @@ class EdgePipeline:
     """Subclasses supply the three networks as functions:
     _local(x, rows, cols) -> P per pixel; _global(x_box) -> P map; _own(x_box, vd_box) -> P map."""
 
+    # beta (Eq. 5) and the physical threshold come from the caller's config (evaluate.yaml:
+    # beta, threshold); no default here, so that no copy of the paper's value can drift
     pp: Preprocess
-    beta: float = 0.6
-    threshold: float = 0.5
+    beta: float
+    threshold: float
     available: tuple = ()
 
     def _local(self, x, rows, cols): raise NotImplementedError

@@ -37,7 +37,7 @@ def _session(path, expect_kind: str, threads: int | None):
 
 
 class OnnxPerception(EdgePipeline):
-    def __init__(self, *, local=None, global_=None, own=None, beta: float = 0.6, threshold: float = 0.5,
+    def __init__(self, *, local=None, global_=None, own=None, beta: float, threshold: float,
                  threads: int | None = None, batch: int = 1024):
         self.beta, self.threshold, self.batch = float(beta), float(threshold), int(batch)
         self.sessions, pps = {}, set()

@@ -9,7 +9,7 @@ from .frames import PHYSICAL
 
 
 def edge_panel(x: np.ndarray, vd: np.ndarray, prob: np.ndarray, labels: np.ndarray | None, pp,
-               threshold: float = 0.5, crop_to_cloth: bool = True) -> np.ndarray:
+               threshold: float, crop_to_cloth: bool = True) -> np.ndarray:
     """(H, W, 3) uint8 RGB: grey depth, edge pixels coloured by prediction; left half predicted,
     right half the labels, side by side."""
     grey = np.where(x == pp.background, 0, (1.0 - (x + 1) / 2) * 180 + 40).astype(np.uint8)

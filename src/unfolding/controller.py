@@ -75,7 +75,7 @@ def state_model(models: dict, policy: dict, threads=None):
 class Controller:
     """ONNX perception (edgenet.runtime.OnnxPerception) -> FoldingPolicy."""
 
-    def __init__(self, *, models: dict, method: str, policy: dict, beta: float = 0.6, threshold: float = 0.5,
+    def __init__(self, *, models: dict, method: str, policy: dict, beta: float, threshold: float,
                  threads: int | None = None):
         from edgenet.runtime import OnnxPerception
 
