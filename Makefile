@@ -101,7 +101,7 @@ finetune-scale: finetune-scale-local finetune-scale-own
 # Seed 003 Table 3 on cloths a-d (test frames generated on first use) + accuracy vs beta.
 EVAL_MODELS ?= models.local=outputs/runs/local_patch_scale/model.onnx models.own=outputs/runs/edge_unet_scale/model.onnx
 evaluate: $(STAMP)
-	$(PY) evaluate.py $(EVAL_MODELS)
+	$(PY) evaluate.py $(EVAL_MODELS) stages=[table3]
 
 # The closed-loop protocol (issue 4): seed 003's 20 attempts per cloth with the own model and with
 # the oracle, then 100 more per unseen cloth for tighter intervals; reproduce-fused adds the

@@ -370,7 +370,7 @@ def test_hough_corner_trains_and_predicts_both_sides(tiny_dataset, tmp_path):
     # right = left of the mirrored frame, mapped back
     pr, (rr, cr), vr = m.predict(depth, z, "right")
     pm, (rm, cm), vm = m.predict(np.ascontiguousarray(depth[:, ::-1]), z, "left")
-    assert pr == pm and np.allclose(vr, vm[:, ::-1]) and (np.isnan(cr) or (rr == rm and cr == W - 1 - cm))
+    assert pr == pm and np.allclose(vr, vm[:, ::-1]) and ((np.isnan(cr) and np.isnan(cm)) or (rr == rm and cr == W - 1 - cm))
     assert m.predict(depth, z + 10, "left")[0] == 0.0  # nothing in the band
     with pytest.raises(ValueError, match="side must be"):
         m.predict(depth, z, "up")
