@@ -228,6 +228,22 @@ def test_wilson_interval():
     p, lo, hi = wilson(20, 20)
     assert p == 1.0 and hi == 1.0 and lo == pytest.approx(0.8389, abs=1e-3)
     assert np.isnan(wilson(0, 0)[0])
+    # the interval always contains the rate: error bars lo = p - a, hi = b - p are never negative
+    # (at 0/11 the computed bound was 2.8e-17 above the rate and the demo's plot stopped)
+    for n in range(1, 301):
+        for k in range(n + 1):
+            p, lo, hi = wilson(k, n)
+            assert 0.0 <= lo <= p <= hi <= 1.0, (k, n)
+        assert wilson(0, n)[1] == 0.0 and wilson(n, n)[2] == 1.0
+
+
+def test_success_plot_draws_rates_at_0_and_100_percent(tmp_path, eval_cfg):
+    from unfolding.report import plot
+
+    s = {f"{c}/own": {"cloth": c, "method": "own", "attempts": 11, "unfolding": wilson(k, 11),
+                      "step_accuracy": wilson(k, 11)} for c, k in (("a", 0), ("b", 11))}
+    plot(s, eval_cfg, tmp_path / "u.png")
+    assert (tmp_path / "u.png").stat().st_size > 0
 
 
 def test_controller_rejects_bad_frames():

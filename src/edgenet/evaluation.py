@@ -17,7 +17,11 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float, float]:
     d = 1 + z * z / n
     c = (p + z * z / (2 * n)) / d
     h = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return p, max(0.0, c - h), min(1.0, c + h)
+    # at k = 0 (k = n) the bound is exactly 0 (1); computed, it can land 1e-17 on the wrong side
+    # of the rate, and a negative error bar stops matplotlib
+    lo = 0.0 if k == 0 else min(p, max(0.0, c - h))
+    hi = 1.0 if k == n else max(p, min(1.0, c + h))
+    return p, lo, hi
 
 
 def counts(pred_physical: np.ndarray, truth: np.ndarray) -> dict:
