@@ -91,9 +91,10 @@ def main():
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     from tqdm import tqdm
+
+    from clothsim.dataset import read_jsonl, write_json_atomic
     for cloth in a.cloths:
         f = out / f"{cloth}.jsonl"
-        from clothsim.dataset import read_jsonl, write_json_atomic
         done = {r["i"] for r in read_jsonl(f, repair=not a.report_only)}
         from omegaconf import OmegaConf
         from clothsim.configs import compose
@@ -116,7 +117,6 @@ def main():
         f = out / f"{cloth}.jsonl"
         if not f.exists():
             continue
-        from clothsim.dataset import read_jsonl
         rows = read_jsonl(f)
         ok = [r for r in rows if not r.get("failed")]
         print(f"\n=== cloth {cloth}: {len(ok)} initial positions ({len(rows) - len(ok)} failed after retries); "

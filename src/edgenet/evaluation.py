@@ -17,11 +17,9 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float, float]:
     d = 1 + z * z / n
     c = (p + z * z / (2 * n)) / d
     h = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    # at k = 0 (k = n) the bound is exactly 0 (1); computed, it can land 1e-17 on the wrong side
-    # of the rate, and a negative error bar stops matplotlib
-    lo = 0.0 if k == 0 else min(p, max(0.0, c - h))
-    hi = 1.0 if k == n else max(p, min(1.0, c + h))
-    return p, lo, hi
+    # computed, a bound can land 1e-17 on the wrong side of the rate (at k = 0 or n), and a
+    # negative error bar stops matplotlib: the interval always holds the rate
+    return p, min(p, max(0.0, c - h)), max(p, min(1.0, c + h))
 
 
 def counts(pred_physical: np.ndarray, truth: np.ndarray) -> dict:

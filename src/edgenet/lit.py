@@ -14,12 +14,12 @@ from . import losses
 from .frames import PHYSICAL
 from .models import BUILDERS
 from .perception import global_physical, prob_global_box, prob_local, prob_own_box
+from .preprocess import Preprocess, cloth_box, crop
 
 # Training-time validation scores a pixel physical when its physical probability is above 0.5:
 # the two-class argmax (for the global net, over its normalised physical-vs-non-physical score),
 # which needs no tuning. The fused decision threshold is evaluate.yaml's `threshold`.
 ARGMAX = 0.5
-from .preprocess import Preprocess, cloth_box, crop
 
 OPTIMIZERS = {"adam": torch.optim.Adam, "adamw": torch.optim.AdamW, "sgd": torch.optim.SGD}
 

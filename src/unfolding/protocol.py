@@ -30,9 +30,7 @@ def check_disjoint(cfg, seeds: list[int]) -> None:
         else:
             absent.append(str(d))
     if absent:
-        import logging
-        logging.getLogger(__name__).warning("datasets not on disk, their seeds not checked against the attempts': %s",
-                                            ", ".join(absent))
+        log.warning("datasets not on disk, their seeds not checked against the attempts': %s", ", ".join(absent))
     clash = sorted(set(seeds) & used)
     if clash:
         raise RuntimeError(f"attempt seeds {clash[:5]} are configuration seeds of a dataset; "

@@ -141,8 +141,8 @@ def plot(summary: dict, cfg, path: Path) -> None:
                 p, a, b = s[key]
                 xs.append(j + (i - (len(methods) - 1) / 2) * w)
                 ys.append(100 * p)
-                lo.append(max(0.0, 100 * (p - a)))
-                hi.append(max(0.0, 100 * (b - p)))
+                lo.append(100 * (p - a))
+                hi.append(100 * (b - p))
             ax.bar(xs, ys, w, yerr=[lo, hi], capsize=3, label=m)
         if key == "unfolding":
             pp = cfg["paper_table2"]
