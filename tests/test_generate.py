@@ -89,6 +89,19 @@ def test_other_config_in_same_directory_is_refused(tiny_cfg, tmp_path):
     G.generate(tiny_cfg("data.configurations=1"), tmp_path / "o", progress=False)
     with pytest.raises(Exception, match="another config"):
         G.generate(tiny_cfg("data.configurations=1", "seed=9"), tmp_path / "o", progress=False)
+    # A complete dataset is reused only when it was made with the same config: one made in
+    # another world (here: another cloth mesh) is refused, naming the key, not silently mixed in.
+    assert G.complete_dataset(tmp_path / "o", tiny_cfg("data.configurations=1"))
+    assert not G.complete_dataset(tmp_path / "missing", tiny_cfg("data.configurations=1"))
+    with pytest.raises(G.ConfigError, match=r"differs in: world\.cloth_mesh"):
+        G.complete_dataset(tmp_path / "o", tiny_cfg("data.configurations=1", "world.cloth_mesh=grid"))
+
+
+def test_config_differences_name_the_dotted_keys():
+    old = {"world": {"mesh": "grid", "speeds": [1, 2]}, "seed": 0, "cloth": {"mass": 0.06}}
+    new = {"world": {"mesh": "alternating", "speeds": [1, 3]}, "seed": 0, "cloth": {"mass": 0.06, "x": 1}}
+    assert G.config_differences(old, new) == ["cloth.x", "world.mesh", "world.speeds.1"]
+    assert G.config_differences({"young": 1000000.0}, {"young": 1000000}) == []
 
 
 @pytest.mark.slow

@@ -140,6 +140,54 @@ def validate(cfg) -> None:
         raise ConfigError(f"workers must be >= 1, got {cfg['workers']}")
 
 
+IDENTITY_KEYS = ("world", "cloth", "camera", "data", "seed")
+
+
+def identity(cfg) -> dict:
+    """What makes a dataset: the config groups a manifest records and a rerun must match."""
+    return {k: cfg[k] for k in IDENTITY_KEYS}
+
+
+def config_differences(old, new, prefix: str = "") -> list[str]:
+    """Dotted keys whose values differ between two plain configs (JSON types: 1 == 1.0)."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        out = []
+        for k in sorted(set(old) | set(new), key=str):
+            key = f"{prefix}{k}"
+            if k not in old or k not in new:
+                out.append(key)
+            else:
+                out += config_differences(old[k], new[k], key + ".")
+        return out
+    if isinstance(old, (list, tuple)) and isinstance(new, (list, tuple)):
+        if len(old) != len(new):
+            return [prefix.rstrip(".") or "<root>"]
+        return [d for i, (a, b) in enumerate(zip(old, new)) for d in config_differences(a, b, f"{prefix}{i}.")]
+    return [] if old == new else [prefix.rstrip(".") or "<root>"]
+
+
+def _refuse_foreign(out: Path, manifest: dict, ident: dict) -> None:
+    diff = config_differences(manifest.get("config"), json.loads(json.dumps(ident)))
+    if diff:
+        shown = ", ".join(diff[:6]) + (f" and {len(diff) - 6} more" if len(diff) > 6 else "")
+        raise ConfigError(f"{out} holds a dataset made with another config (differs in: {shown}); "
+                          f"choose another output directory or delete it")
+
+
+def complete_dataset(out: str | os.PathLike, cfg) -> bool:
+    """True when out holds a complete dataset made with exactly this config; False when it is
+    missing or incomplete (generate() completes it). A complete dataset made with another world,
+    cloth, camera, data or seed is an error: using it silently would mix worlds."""
+    m = Path(out) / "manifest.json"
+    if not m.exists():
+        return False
+    manifest = json.loads(m.read_text())
+    if not manifest.get("complete"):
+        return False
+    _refuse_foreign(Path(out), manifest, identity(_plain(cfg)))
+    return True
+
+
 def generate(cfg, out: str | os.PathLike, progress: bool = True) -> dict:
     """Write (or complete) the dataset described by cfg into out. Returns the manifest."""
     from tqdm import tqdm
@@ -152,11 +200,9 @@ def generate(cfg, out: str | os.PathLike, progress: bool = True) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     clean_temp(out)
     manifest_path = out / "manifest.json"
-    ident = {k: cfg[k] for k in ("world", "cloth", "camera", "data", "seed")}
+    ident = identity(cfg)
     if manifest_path.exists():
-        old = json.loads(manifest_path.read_text())
-        if old.get("config") != ident:
-            raise ConfigError(f"{out} holds a dataset made with another config; choose another out=")
+        _refuse_foreign(out, json.loads(manifest_path.read_text()), ident)
     write_json_atomic(manifest_path, {"format": FORMAT_VERSION, "config": ident, "complete": False})
     n = int(cfg["data"]["configurations"])
     todo = [i for i in range(n) if i not in existing_indices(out)]
@@ -241,13 +287,12 @@ def ensure_dataset(cfg) -> Path:
     from omegaconf import OmegaConf
 
     out = Path(cfg.dataset_dir)
-    m = out / "manifest.json"
-    if m.exists() and json.loads(m.read_text()).get("complete"):
-        return out
     gen = OmegaConf.to_container(cfg, resolve=True)
     gcfg = {k: gen[k] for k in ("world", "cloth", "camera", "data")}
     gcfg.update(seed=int(cfg.data_seed), workers=int(cfg.generate.workers),
                 max_retries=int(cfg.generate.max_retries))
+    if complete_dataset(out, gcfg):
+        return out
     log.info("dataset %s is missing or incomplete: generating it (%s configurations x %s views)",
              out, cfg.data.configurations, cfg.data.views)
     generate(gcfg, out)

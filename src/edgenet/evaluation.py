@@ -101,21 +101,19 @@ def dataset_seeds(root) -> set[int]:
 
 
 def ensure_test_dataset(cfg, cloth_key: str):
-    import json
     from pathlib import Path
 
     from omegaconf import OmegaConf
 
     out = Path(str(cfg.test_dir).replace("{cloth}", cloth_key))
-    m = out / "manifest.json"
-    if m.exists() and json.loads(m.read_text()).get("complete"):
-        return out
-    from clothsim.generate import generate
+    from clothsim.generate import complete_dataset, generate
 
     c = OmegaConf.to_container(cfg, resolve=True)
     gcfg = {"world": c["world"], "camera": c["camera"], "data": c["data"], "cloth": c["cloths"][cloth_key],
             "seed": int(cfg.test_seed), "workers": int(cfg.generate.workers),
             "max_retries": int(cfg.generate.max_retries)}
+    if complete_dataset(out, gcfg):
+        return out
     generate(gcfg, out)
     return out
 
