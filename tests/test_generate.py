@@ -85,7 +85,7 @@ def test_a_real_blow_up_fails_loudly_and_writes_nothing(tiny_cfg, tmp_path):
     assert existing_indices(tmp_path / "x") == set()
 
 
-def test_other_config_in_same_directory_is_refused(tiny_cfg, tmp_path):
+def test_other_config_in_same_directory_is_refused(tiny_cfg, tmp_path, caplog):
     G.generate(tiny_cfg("data.configurations=1"), tmp_path / "o", progress=False)
     with pytest.raises(Exception, match="another config"):
         G.generate(tiny_cfg("data.configurations=1", "seed=9"), tmp_path / "o", progress=False)
@@ -95,6 +95,11 @@ def test_other_config_in_same_directory_is_refused(tiny_cfg, tmp_path):
     assert not G.complete_dataset(tmp_path / "missing", tiny_cfg("data.configurations=1"))
     with pytest.raises(G.ConfigError, match=r"differs in: world\.cloth_mesh"):
         G.complete_dataset(tmp_path / "o", tiny_cfg("data.configurations=1", "world.cloth_mesh=grid"))
+    # training on a dataset_dir the user chose: used as it is, with a warning naming the keys
+    with caplog.at_level("WARNING", logger="clothsim.generate"):
+        assert G.complete_dataset(tmp_path / "o", tiny_cfg("data.configurations=1", "world.cloth_mesh=grid"),
+                                  strict=False)
+    assert "differs in: world.cloth_mesh" in caplog.text
 
 
 def test_config_differences_name_the_dotted_keys():

@@ -166,25 +166,28 @@ def config_differences(old, new, prefix: str = "") -> list[str]:
     return [] if old == new else [prefix.rstrip(".") or "<root>"]
 
 
-def _refuse_foreign(out: Path, manifest: dict, ident: dict) -> None:
+def _refuse_foreign(out: Path, manifest: dict, ident: dict, strict: bool = True) -> None:
     diff = config_differences(manifest.get("config"), json.loads(json.dumps(ident)))
     if diff:
         shown = ", ".join(diff[:6]) + (f" and {len(diff) - 6} more" if len(diff) > 6 else "")
-        raise ConfigError(f"{out} holds a dataset made with another config (differs in: {shown}); "
-                          f"choose another output directory or delete it")
+        msg = f"{out} holds a dataset made with another config (differs in: {shown})"
+        if strict:
+            raise ConfigError(msg + "; choose another output directory or delete it")
+        log.warning("%s; using it as it is (its manifest records the config it was made with)", msg)
 
 
-def complete_dataset(out: str | os.PathLike, cfg) -> bool:
-    """True when out holds a complete dataset made with exactly this config; False when it is
-    missing or incomplete (generate() completes it). A complete dataset made with another world,
-    cloth, camera, data or seed is an error: using it silently would mix worlds."""
+def complete_dataset(out: str | os.PathLike, cfg, strict: bool = True) -> bool:
+    """True when out holds a complete dataset; False when it is missing or incomplete (generate()
+    completes it). A complete dataset made with another world, cloth, camera, data or seed is an
+    error (strict: the fixed test sets, whose frames must be the ones the config names) or a
+    warning that names the differing keys (training on a dataset_dir the user chose)."""
     m = Path(out) / "manifest.json"
     if not m.exists():
         return False
     manifest = json.loads(m.read_text())
     if not manifest.get("complete"):
         return False
-    _refuse_foreign(Path(out), manifest, identity(_plain(cfg)))
+    _refuse_foreign(Path(out), manifest, identity(_plain(cfg)), strict)
     return True
 
 
@@ -291,7 +294,7 @@ def ensure_dataset(cfg) -> Path:
     gcfg = {k: gen[k] for k in ("world", "cloth", "camera", "data")}
     gcfg.update(seed=int(cfg.data_seed), workers=int(cfg.generate.workers),
                 max_retries=int(cfg.generate.max_retries))
-    if complete_dataset(out, gcfg):
+    if complete_dataset(out, gcfg, strict=False):
         return out
     log.info("dataset %s is missing or incomplete: generating it (%s configurations x %s views)",
              out, cfg.data.configurations, cfg.data.views)
