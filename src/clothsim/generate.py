@@ -167,7 +167,7 @@ def config_differences(old, new, prefix: str = "") -> list[str]:
 
 
 def _refuse_foreign(out: Path, manifest: dict, ident: dict, strict: bool = True) -> None:
-    diff = config_differences(manifest.get("config"), json.loads(json.dumps(ident)))
+    diff = config_differences(manifest.get("config"), ident)
     if diff:
         shown = ", ".join(diff[:6]) + (f" and {len(diff) - 6} more" if len(diff) > 6 else "")
         msg = f"{out} holds a dataset made with another config (differs in: {shown})"

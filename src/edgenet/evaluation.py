@@ -103,11 +103,10 @@ def dataset_seeds(root) -> set[int]:
 def ensure_test_dataset(cfg, cloth_key: str):
     from pathlib import Path
 
+    from clothsim.generate import complete_dataset, generate
     from omegaconf import OmegaConf
 
     out = Path(str(cfg.test_dir).replace("{cloth}", cloth_key))
-    from clothsim.generate import complete_dataset, generate
-
     c = OmegaConf.to_container(cfg, resolve=True)
     gcfg = {"world": c["world"], "camera": c["camera"], "data": c["data"], "cloth": c["cloths"][cloth_key],
             "seed": int(cfg.test_seed), "workers": int(cfg.generate.workers),
