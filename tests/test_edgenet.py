@@ -343,3 +343,28 @@ def test_train_generates_a_missing_dataset(tmp_path):
     tiny = [o for o in TINY if not o.startswith("data.")] + ["data.configurations=2", "data.views=2"]
     run(_train_cfg(ds, tmp_path / "run", "model=edge_unet", "debug=fast", "logger=[]", "generate.workers=1", *tiny))
     assert json.loads((ds / "manifest.json").read_text())["complete"]
+
+
+def test_relief_scales_depth_offsets_by_the_zoom_factor(tiny_dataset):
+    from edgenet.datamodule import CropBatches, PatchBatches
+    from edgenet.frames import load_frames
+
+    pp = Preprocess()
+    fr = load_frames(tiny_dataset, pp, progress=False)
+    p1, y1 = PatchBatches(fr, pp, 50, 8, 1, 0, scale=(0.6, 1.25))[0]
+    p2, y2 = PatchBatches(fr, pp, 50, 8, 1, 0, scale=(0.6, 1.25), relief=True)[0]
+    assert torch.equal(y1, y2)
+    band = (p1 != pp.background) & (p1.abs() > 1e-3) & (p1.abs() < 0.75)
+    assert torch.equal(p1 == pp.background, p2 == pp.background) and band.any()
+    ratio = (p2[band] / p1[band]).numpy()
+    # one zoom factor per batch: the same ratio on every in-band pixel, inside the scale range
+    assert np.ptp(ratio) < 1e-5 and 0.6 <= ratio[0] <= 1.25 and abs(ratio[0] - 1.0) > 1e-6
+    xs, ys = CropBatches(fr, pp, 64, 3, 1, 0, True, scale=(0.6, 1.25), relief=True)[0]
+    xo, _ = CropBatches(fr, pp, 64, 3, 1, 0, True, scale=(0.6, 1.25))[0]
+    for i in range(3):
+        band = (xo[i, 0] != pp.background) & (xo[i, 0].abs() > 1e-3) & (xo[i, 0].abs() < 0.75)
+        if band.any():
+            r = (xs[i, 0][band] / xo[i, 0][band]).numpy()
+            assert np.ptp(r) < 1e-5 and 0.6 <= r[0] <= 1.25
+    # the edge channel is Canny re-run on the scaled relief, and the labels lie on it
+    np.testing.assert_array_equal(xs[:, 1].numpy() > 0, ys.numpy() > 0)

@@ -16,5 +16,6 @@ val_patches: 8192         # local: fixed validation patches (natural class mix)
 val_frames: 16            # global / own: whole validation frames per epoch
 with_edges: false         # own model: V_d as a second input channel
 scale: null               # e.g. [0.6, 1.25]: random zoom of training crops / patches (V_d re-run)
+relief: false             # with scale: depth relief about Z_EE scaled by the same factor (a cloth s x the size)
 num_workers: 0
 progress: true

@@ -26,6 +26,12 @@ def _resize_nearest(a: np.ndarray, size: int) -> np.ndarray:
     return cv2.resize(a, (size, size), interpolation=cv2.INTER_NEAREST)
 
 
+def scale_relief(x: np.ndarray, s: float, background: float) -> np.ndarray:
+    """A cloth s times the size, seen from the same distance, has s times the depth relief about
+    Z_EE: the image zoom alone would pair a small cloth's outline with a large cloth's folds."""
+    return np.where(x == background, background, np.clip(x * s, -1.0, 1.0)).astype(np.float32)
+
+
 def relabel_edges(x: np.ndarray, labels: np.ndarray, pp: Preprocess, radius: float) -> np.ndarray:
     """After resizing a crop: V_d from Canny on the resized input (as inference would compute it)
     and each new edge pixel labelled with the class of the nearest old labelled pixel within
@@ -47,9 +53,10 @@ class PatchBatches(TorchDataset):
     drawn with a generator seeded by (seed, epoch, i): reproducible and worker-independent."""
 
     def __init__(self, frames: Frames, pp: Preprocess, patch: int, batch_size: int, batches: int,
-                 seed: int, balanced: bool = True, scale=None):
+                 seed: int, balanced: bool = True, scale=None, relief: bool = False):
         self.pp, self.patch, self.bs, self.n, self.seed, self.balanced = pp, patch, batch_size, batches, seed, balanced
         self.scale = None if scale is None else (float(scale[0]), float(scale[1]))
+        self.relief = bool(relief)
         # scale augmentation reads windows of patch / s pixels: pad for the largest one
         self.big = patch if self.scale is None else int(np.ceil(patch / self.scale[0])) + 1
         self.pad = self.big // 2 + 1
@@ -89,6 +96,8 @@ class PatchBatches(TorchDataset):
             x[m] = patches(self.padded[fi], r[m] + self.pad - w // 2, c[m] + self.pad - w // 2, w)
         if w != self.patch:
             x = np.stack([_resize_nearest(p, self.patch) for p in x])
+        if self.relief and s != 1.0:
+            x = scale_relief(x, s, self.pp.background)
         return torch.from_numpy(np.ascontiguousarray(x[:, None])), torch.from_numpy(y)
 
 
@@ -121,8 +130,10 @@ class CropBatches(TorchDataset):
     mirrored left-right at random (a mirrored hanging towel is a valid towel)."""
 
     def __init__(self, frames: Frames, pp: Preprocess, crop_size: int, batch_size: int, batches: int,
-                 seed: int, with_edges: bool, flip: bool = True, scale=None, relabel_radius: float = 2.0):
+                 seed: int, with_edges: bool, flip: bool = True, scale=None, relabel_radius: float = 2.0,
+                 relief: bool = False):
         self.fr, self.pp, self.cs, self.bs, self.n, self.seed = frames, pp, crop_size, batch_size, batches, seed
+        self.relief = bool(relief)
         self.with_edges, self.flip, self.epoch = with_edges, flip, 0
         self.scale = None if scale is None else (float(scale[0]), float(scale[1]))
         self.relabel_radius = float(relabel_radius)
@@ -141,12 +152,15 @@ class CropBatches(TorchDataset):
             if not len(self.edges[f]):
                 continue
             r, c = self.edges[f][rng.integers(len(self.edges[f]))] + rng.integers(-self.cs // 4, self.cs // 4 + 1, 2)
-            w = self.cs if self.scale is None else max(16, int(round(self.cs / _log_uniform(rng, self.scale))))
+            s = 1.0 if self.scale is None else _log_uniform(rng, self.scale)
+            w = self.cs if self.scale is None else max(16, int(round(self.cs / s)))
             box = (r - w // 2, r - w // 2 + w, c - w // 2, c - w // 2 + w)
             x = crop(self.fr.x[f], box, self.pp.background)
             y = crop(self.fr.labels[f], box, 0)
-            if w != self.cs:
+            if w != self.cs or (self.relief and s != 1.0):
                 x = _resize_nearest(x.astype(np.float32), self.cs)
+                if self.relief:
+                    x = scale_relief(x, s, self.pp.background)
                 y = relabel_edges(x, _resize_nearest(y, self.cs), self.pp, self.relabel_radius)
             if self.flip and rng.random() < 0.5:
                 x, y = x[:, ::-1], y[:, ::-1]
@@ -181,8 +195,8 @@ class EdgeDataModule(pl.LightningDataModule):
                  val_fraction: float = 0.2, max_configurations: int | None = None,
                  max_views: int | None = None, train_configurations: int | None = None, patch: int = 50, crop: int = 160, batch_size: int = 64,
                  train_batches: int = 200, val_patches: int = 8192, val_frames: int = 16,
-                 with_edges: bool = False, scale: list | None = None, num_workers: int = 0,
-                 progress: bool = True):
+                 with_edges: bool = False, scale: list | None = None, relief: bool = False,
+                 num_workers: int = 0, progress: bool = True):
         super().__init__()
         if mode not in ("patches", "crops"):
             raise ValueError(f"datamodule mode must be 'patches' or 'crops', got {mode!r}")
@@ -190,7 +204,7 @@ class EdgeDataModule(pl.LightningDataModule):
         self.kw = dict(seed=seed, val_fraction=val_fraction, max_configurations=max_configurations,
                        max_views=max_views, train_configurations=train_configurations, patch=patch, crop=crop, batch_size=batch_size,
                        train_batches=train_batches, val_patches=val_patches, val_frames=val_frames,
-                       with_edges=with_edges, scale=scale, num_workers=num_workers)
+                       with_edges=with_edges, scale=scale, relief=relief, num_workers=num_workers)
         self.progress = progress
         self.train_frames = self.val_frames = None
 
@@ -214,11 +228,12 @@ class EdgeDataModule(pl.LightningDataModule):
         self.val_box_frames = self.val_frames.subset(np.unique(vsel))
         if self.mode == "patches":
             self.train_ds = PatchBatches(self.train_frames, self.pp, k["patch"], k["batch_size"],
-                                         k["train_batches"], k["seed"], scale=k["scale"])
+                                         k["train_batches"], k["seed"], scale=k["scale"], relief=k["relief"])
             self.val_ds = FixedPatches(self.val_frames, self.pp, k["patch"], k["val_patches"], 512, k["seed"])
         else:
             self.train_ds = CropBatches(self.train_frames, self.pp, k["crop"], k["batch_size"],
-                                        k["train_batches"], k["seed"], k["with_edges"], scale=k["scale"])
+                                        k["train_batches"], k["seed"], k["with_edges"], scale=k["scale"],
+                                        relief=k["relief"])
             self.val_ds = BoxFrames(self.val_box_frames, self.pp, k["with_edges"])
 
     def set_epoch(self, epoch: int):
