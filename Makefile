@@ -6,7 +6,7 @@ export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= osmesa
 STAMP := $(VENV)/.installed
 
-.PHONY: reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own evaluate bench-perception plots dataset-size table3 bench-forests train-forest-edges train-hough-corner train-corner-state lateral-accuracy
+.PHONY: reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own train-scale train-scale-local train-scale-own train-scale-global evaluate bench-perception plots dataset-size table3 bench-forests train-forest-edges train-hough-corner train-corner-state lateral-accuracy
 
 $(STAMP): pyproject.toml
 	@if ! ldconfig -p | grep -q libOSMesa; then \
@@ -98,6 +98,22 @@ finetune-scale-own: $(STAMP)
 
 finetune-scale: finetune-scale-local finetune-scale-own
 
+# One stage instead of three (the current world's recipe): from scratch with scale augmentation,
+# the depth relief scaled with the zoom (datamodule.relief) and the rate decayed on validation
+# plateaus, into the same run folders as finetune-scale (evaluate / reproduce read those).
+PLATEAU = 'model.scheduler={name:plateau,factor:0.3,patience:2}'
+train-scale-local: $(STAMP)
+	$(TRAIN) model=local_patch 'datamodule.scale=$(SCALE)' datamodule.relief=true $(PLATEAU) hydra.run.dir=outputs/runs/local_patch_scale
+
+train-scale-own: $(STAMP)
+	$(TRAIN) model=edge_unet 'datamodule.scale=$(SCALE)' datamodule.relief=true $(PLATEAU) hydra.run.dir=outputs/runs/edge_unet_scale
+
+# the global FCN with the same recipe, into global_fcn (the run evaluate.py reads)
+train-scale-global: $(STAMP)
+	$(TRAIN) model=global_fcn 'datamodule.scale=$(SCALE)' datamodule.relief=true $(PLATEAU) hydra.run.dir=outputs/runs/global_fcn
+
+train-scale: train-scale-local train-scale-own train-scale-global
+
 # Seed 003 Table 3 on cloths a-d (test frames generated on first use) + accuracy vs beta.
 EVAL_MODELS ?= models.local=outputs/runs/local_patch_scale/model.onnx models.own=outputs/runs/edge_unet_scale/model.onnx
 evaluate: $(STAMP)
@@ -144,12 +160,12 @@ train-hough-corner: $(STAMP)
 	$(PY) train.py model=hough_corner threads=$(FOREST_THREADS) hydra.run.dir=outputs/runs/hough_corner
 
 plots: $(STAMP)
-	$(PY) scripts/plot_training.py outputs/runs/local_patch outputs/runs/local_patch_ft outputs/runs/global_fcn outputs/runs/edge_unet outputs/runs/edge_unet_ft outputs/runs/local_patch_scale outputs/runs/edge_unet_scale --out docs/training_curves.png
+	$(PY) scripts/plot_training.py $(wildcard outputs/runs/local_patch outputs/runs/local_patch_ft outputs/runs/global_fcn outputs/runs/edge_unet outputs/runs/edge_unet_ft outputs/runs/local_patch_scale outputs/runs/edge_unet_scale) --out docs/training_curves.png
 
 dataset-size: $(STAMP)
 	$(PY) scripts/dataset_size.py --model local_patch --sizes 1 2 4 8 16 32 --minutes 4
 
-table3: train-all finetune finetune-scale evaluate plots
+table3: train-scale evaluate plots
 
 clean-data:
 	rm -rf data/demo_train data/demo_test_* outputs/demo
