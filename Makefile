@@ -126,7 +126,7 @@ evaluate: $(STAMP)
 REPRO = outputs/reproduce
 reproduce: $(STAMP)
 	@for f in outputs/runs/local_patch_scale/model.onnx outputs/runs/global_fcn/model.onnx outputs/runs/edge_unet_scale/model.onnx outputs/runs/corner_state/model.onnx; do \
-	  test -f $$f || { echo "missing $$f: train the models first (make table3, about 4 hours on 2 cores)"; exit 1; }; done
+	  test -f $$f || { echo "missing $$f: train the models first (make table3, about 2 hours on 2 cores)"; exit 1; }; done
 	time $(PY) evaluate.py $(EVAL_MODELS) stages=[episodes] episodes.attempts=20 'episodes.methods=[own,oracle]' out=$(REPRO)/p20
 	time $(PY) evaluate.py $(EVAL_MODELS) stages=[episodes] episodes.attempts=100 \
 	  episodes.first_seed=200000 'episodes.methods=[own,oracle]' 'episodes.cloths=[a,b,c,d]' out=$(REPRO)/p100
