@@ -368,3 +368,21 @@ def test_relief_scales_depth_offsets_by_the_zoom_factor(tiny_dataset):
             assert np.ptp(r) < 1e-5 and 0.6 <= r[0] <= 1.25
     # the edge channel is Canny re-run on the scaled relief, and the labels lie on it
     np.testing.assert_array_equal(xs[:, 1].numpy() > 0, ys.numpy() > 0)
+
+
+def test_relief_recipe_trains_and_the_diagnostic_scripts_read_its_export(tiny_dataset, tmp_path):
+    from edgenet.training import run
+
+    out = tmp_path / "own"
+    run(_train_cfg(tiny_dataset, out, "model=edge_unet", "datamodule.scale=[0.6,1.25]", "datamodule.relief=true",
+                   "model.scheduler={name:plateau,factor:0.3,patience:2}", "logger=[]", *_short()))
+    png = tmp_path / "worst.png"
+    r = subprocess.run([sys.executable, "scripts/worst_frames.py", str(tiny_dataset), "--own", str(out / "model.onnx"),
+                        "--n", "2", "--out", str(png)], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "per-frame accuracy median" in r.stdout and png.stat().st_size > 0
+    r = subprocess.run([sys.executable, "scripts/cloth_stats.py", str(tiny_dataset), str(tiny_dataset)],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    row = r.stdout.strip().splitlines()[-1]
+    assert row.count("(1.00)") == 4          # a dataset against itself: every ratio is 1
