@@ -101,16 +101,16 @@ finetune-scale: finetune-scale-local finetune-scale-own
 # One stage instead of three (the current world's recipe): from scratch with scale augmentation,
 # the depth relief scaled with the zoom (datamodule.relief) and the rate decayed on validation
 # plateaus, into the same run folders as finetune-scale (evaluate / reproduce read those).
-PLATEAU = 'model.scheduler={name:plateau,factor:0.3,patience:2}'
+SCALE_TRAIN = $(TRAIN) 'datamodule.scale=$(SCALE)' datamodule.relief=true 'model.scheduler={name:plateau,factor:0.3,patience:2}'
 train-scale-local: $(STAMP)
-	$(TRAIN) model=local_patch 'datamodule.scale=$(SCALE)' datamodule.relief=true $(PLATEAU) hydra.run.dir=outputs/runs/local_patch_scale
+	$(SCALE_TRAIN) model=local_patch hydra.run.dir=outputs/runs/local_patch_scale
 
 train-scale-own: $(STAMP)
-	$(TRAIN) model=edge_unet 'datamodule.scale=$(SCALE)' datamodule.relief=true $(PLATEAU) hydra.run.dir=outputs/runs/edge_unet_scale
+	$(SCALE_TRAIN) model=edge_unet hydra.run.dir=outputs/runs/edge_unet_scale
 
 # the global FCN with the same recipe, into global_fcn (the run evaluate.py reads)
 train-scale-global: $(STAMP)
-	$(TRAIN) model=global_fcn 'datamodule.scale=$(SCALE)' datamodule.relief=true $(PLATEAU) hydra.run.dir=outputs/runs/global_fcn
+	$(SCALE_TRAIN) model=global_fcn hydra.run.dir=outputs/runs/global_fcn
 
 train-scale: train-scale-local train-scale-own train-scale-global
 

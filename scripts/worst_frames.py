@@ -13,15 +13,15 @@ import argparse
 import cv2
 import numpy as np
 
-from edgenet.frames import load_frames
+from edgenet.frames import NONPHYSICAL, PHYSICAL, load_frames
 from edgenet.runtime import OnnxPerception
 
 
 def _draw(gray, lbl, box):
     r0, r1, c0, c1 = box
     im = cv2.cvtColor(gray, cv2.COLOR_GRAY2BGR)
-    im[lbl == 1] = (0, 255, 0)
-    im[lbl == 2] = (0, 0, 255)
+    im[lbl == PHYSICAL] = (0, 255, 0)
+    im[lbl == NONPHYSICAL] = (0, 0, 255)
     return im[r0:r1, c0:c1]
 
 
@@ -40,7 +40,7 @@ def main():
         vd, p = pipe.probabilities(fr.depth_mm[i].astype(np.float32) / 1000.0, float(fr.z_ee[i]), ["own"])
         r, c = np.nonzero(vd)
         pred = np.zeros_like(fr.exact[i])
-        pred[r, c] = np.where(p["own"] > a.threshold, 1, 2)
+        pred[r, c] = np.where(p["own"] > a.threshold, PHYSICAL, NONPHYSICAL)
         rows.append((float((pred[r, c] == fr.exact[i][r, c]).mean()), i, pred))
     acc = np.array([x[0] for x in rows])
     print(f"{a.dataset}: {len(acc)} frames, per-frame accuracy median {np.median(acc):.3f}, "
@@ -53,7 +53,7 @@ def main():
         H, W = x.shape
         box = (max(rr.min() - 5, 0), min(rr.max() + 6, H), max(cc.min() - 20, 0), min(cc.max() + 21, W))
         gray = np.where(band, (x + 1) / 2 * 200 + 30, 0).astype(np.uint8)
-        err = np.where((pred > 0) & (pred != fr.exact[i]), 2, 0).astype(np.uint8)
+        err = np.where((pred > 0) & (pred != fr.exact[i]), NONPHYSICAL, 0).astype(np.uint8)
         t = np.hstack([_draw(gray, m, box) for m in (fr.exact[i], fr.labels[i], pred, err)])
         t = cv2.resize(t, None, fx=2, fy=2, interpolation=cv2.INTER_NEAREST)
         cv2.putText(t, f"frame {i}, {100 * acc_i:.1f} %: exact | painted | model | errors", (5, 18),
