@@ -172,6 +172,35 @@ def test_regrasp_hangs_the_towel_from_the_diagonal_corner_and_swaps_the_hands(wo
     check_observation(obs)                                              # only the new holder closed: fine
 
 
+@pytest.mark.parametrize("max_rejects", [2, None])
+def test_rejected_spreads_lead_to_a_regrasp_after_max_rejects(world, eval_cfg, max_rejects):
+    """A spread the after-Unfold check rejects restarts with a Shake; after verify.max_rejects
+    of them the restart regrasps the lowest point instead (the same hanging shape would give the
+    same grasp again); null keeps shaking."""
+    w, cfg = world
+    obs, edges, _, _ = _frame(w, cfg, _diamond(w))    # hanging from a corner: not spread
+    pc = eval_cfg["policy"]
+    pc["verify"]["max_rejects"] = max_rejects
+    pol = FoldingPolicy(pc, cfg["world"]["labels"]["gamma"])
+    got = []
+    for _ in range(2):
+        pol.phase = "verify"
+        obs["grippers_closed"] = np.array([1, 1], np.int8)
+        d = pol.act(obs, edges)
+        assert d.name == "release" and d.note.startswith("not unfolded") and set(d.checks) == {"fill", "physical", "overhang_px"}
+        obs["grippers_closed"] = np.array([1, 0], np.int8)
+        assert pol.act(obs, edges).name == "move"          # the free hand leaves the view
+        d = pol.act(obs, edges)
+        got.append((d.name, d.phase))
+    if max_rejects is None:
+        assert got == [("shake", "restart"), ("shake", "restart")]
+    else:
+        assert got == [("shake", "restart"), ("grasp", "regrasp")]
+        low = w.scene.verts[w.scene.corners[0]]
+        assert d.action["arm"] == 1 and np.linalg.norm(d.action["target"] - low) < cfg["world"]["robot"]["grasp_radius"]
+        assert pol.rejects == 2 and pol.phase == "regrasp_check"
+
+
 class _FakeHough:
     """Stands in for forests.towel.HoughCorner: a fixed answer per side."""
 
@@ -358,6 +387,52 @@ def test_closed_loop_attempt_is_reproducible_and_resumes_from_its_cache(tmp_path
     assert r2[0]["coverage"] == 0.0            # read from the cache, not simulated again
     s = summarise(r2)["train/oracle"]
     assert s["attempts"] == 1 and s["unfolded"] == int(r["unfolded"])
+    for st in r["steps"]:      # the after-Unfold check records what it measured
+        if st["phase"] == "verify" and st["checks"]:
+            assert set(st["checks"]) == {"fill", "physical", "overhang_px"}
+
+
+def test_verify_threshold_sweep_counts_false_accepts_and_rejects(tmp_path):
+    """scripts/verify_thresholds.py: each verify step is judged against the mesh's state at that
+    moment (the step before it); old records are read from the note, new ones from checks."""
+    import subprocess
+    import sys
+
+    def step(phase, unfolded=None, checks=None, note=""):
+        s = {"phase": phase, "action": "x", "note": note}
+        if unfolded is not None:
+            s["after"] = {"unfolded": unfolded, "coverage": 0.95 if unfolded else 0.85, "held_corners": [0, 1]}
+        if checks is not None:
+            s["checks"] = checks
+        return s
+
+    recs = [  # seed 1: a spread that is not unfolded (fill 0.89), then one that is (fill 0.95)
+        {"cloth": "train", "method": "own", "seed": 1, "steps": [
+            step("unfold", False), step("verify", False, {"fill": 0.89, "physical": 0.6, "overhang_px": [2, 3]}),
+            step("unfold", True), step("verify", None, {"fill": 0.95, "physical": 0.4, "overhang_px": [20, 1]})]},
+        {"cloth": "train", "method": "own", "seed": 2, "steps": [
+            step("unfold", True),
+            step("verify", None, note="fill 0.93 (>= 0.85), outline physical 0.80 (>= 0.7), overhang 4/5 px (<= 14)")]},
+        {"cloth": "a", "method": "own", "seed": 3, "steps": [   # not the training towel: not read
+            step("unfold", False), step("verify", None, {"fill": 0.99, "physical": 1.0, "overhang_px": [0, 0]})]},
+    ]
+    f = tmp_path / "attempts.jsonl"
+    f.write_text("".join(json.dumps(r) + "\n" for r in recs))
+    r = subprocess.run([sys.executable, "scripts/verify_thresholds.py", str(f), "--fill", "0.85", "0.9",
+                        "--physical", "0", "0.5", "--overhang", "14"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[0].startswith("3 verify steps (2 unfolded, 1 not)")
+    got = {tuple(float(v) for v in ln.split()[:3]): (int(ln.split()[3]), int(ln.split()[6]))
+           for ln in lines[2:]}
+    # fill 0.85: seed 1's first spread passes (false accept); its second hangs 20 px past a hand
+    assert got[(0.85, 0.0, 14.0)] == (1, 1)
+    assert got[(0.9, 0.0, 14.0)] == (0, 1)
+    assert got[(0.9, 0.5, 14.0)] == (0, 1)      # seed 2 (physical 0.80) passes; seed 1's second fails anyway
+    assert got[(0.85, 0.5, 14.0)] == (1, 1)
+    bad = subprocess.run([sys.executable, "scripts/verify_thresholds.py", str(tmp_path / "none.jsonl")],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "none.jsonl" in bad.stderr
 
 
 class _StubStates:

@@ -19,6 +19,8 @@ def step_record(decision, info) -> dict:
     """What the policy did on one frame, and (for analysis steps) whether its corner classes
     matched the mesh's ground truth on every lateral point whose true state is known."""
     rec = {"phase": decision.phase, "action": decision.name, "side": decision.side, "note": decision.note}
+    if decision.checks is not None:
+        rec["checks"] = decision.checks
     if decision.phase == "analyse" and decision.analysis is None and "ground_truth" in info:
         # a planner that classifies no corners (hough): the true states still say what it faced
         rec["true"] = {s: int(info["ground_truth"][s]["state"]) for s in ("left", "right")}

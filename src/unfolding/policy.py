@@ -12,9 +12,11 @@ initial position holds a corner in it), arm 1 is the free hand.
               unknown: Shake
   spread   -> Move the free hand level with the presenting one, across the camera's view, then
               Unfold (pull the two held points apart)
-  verify   -> the spread cloth's outline is hem (physical) and its silhouette fills its rotated
-              box: done. Otherwise release the free hand, shake, and start again (seed 003),
-              trying the other lateral point first on the next analysis.
+  verify   -> the spread cloth's silhouette fills its rotated box, no flap hangs outward past a
+              hand (and, with verify.min_physical > 0, its outline is hem): done. Otherwise
+              release the free hand, shake, and start again (seed 003), trying the other lateral
+              point first on the next analysis; after verify.max_rejects rejected spreads the
+              restart regrasps instead of shaking.
   regrasp  -> (recover: regrasp, this project's addition) where the paper would Shake a second
               time without a grasp in between (a failed unfold's restart Shake counts): the free
               hand grasps the silhouette's lowest point (the corner diagonal to the held one),
@@ -53,6 +55,7 @@ class Decision:
     side: str | None = None           # lateral point acted on
     pixels: list = field(default_factory=list)   # image targets (col, row) of the action
     note: str = ""
+    checks: dict | None = None        # the after-Unfold check's measured values (verify phase only)
 
 
 def _action(name: str, arm: int, n_path: int, target=None, path=None, angle: float = 0.0) -> dict:
@@ -91,6 +94,7 @@ class FoldingPolicy:
         self.avoid_side = None   # after a failed unfold: try the other lateral point first
         self.misses = 0          # consecutive grasps that found no cloth
         self.shakes = 0          # Shakes since the last grasp or regrasp
+        self.rejects = 0         # spreads the after-Unfold check rejected since the last regrasp
         self.holder, self.free = HOLDER, FREE
         self.present = None      # the presenting hand's position (where a regrasp puts the new holder)
 
@@ -160,17 +164,26 @@ class FoldingPolicy:
             self.phase = "verify"
             return Decision(_action("unfold", F, n_path), "unfold", "unfold")
         if self.phase == "verify":
-            ok, why = self.verify(obs, edges, z_ee)
+            ok, why, checks = self.verify(obs, edges, z_ee)
             if ok:
-                return Decision(None, "done", "verify", note=why)
+                return Decision(None, "done", "verify", note=why, checks=checks)
             self.avoid_side = self.acted_side if self.avoid_side != self.acted_side else None
+            self.rejects += 1
             self.phase = "restart"
-            return Decision(_action("release", F, n_path), "release", "verify", note="not unfolded: " + why)
+            return Decision(_action("release", F, n_path), "release", "verify", note="not unfolded: " + why,
+                            checks=checks)
         if self.phase == "restart":
             return self._retreat(obs, n_path, "restart_shake", "free hand out of view")
         if self.phase == "restart_shake":
             self.phase = "analyse"
             self.rotations = 0
+            lim = self.cfg["verify"].get("max_rejects")
+            if self.cfg["recover"] == "regrasp" and lim is not None and self.rejects >= int(lim):
+                # the same hanging shape gives the same grasp and the same spread again
+                mask = silhouette(obs["depth"], z_ee, self.gamma, int(self.cfg["corners"]["close_px"]))
+                self.shakes = 0
+                return self._regrasp_start(obs, {"mask": mask}, n_path,
+                                           f"{self.rejects} spreads rejected: regrasp the lowest point")
             return self._shake(obs, n_path, "restart")
 
         return self._analyse(obs, edges, z_ee, n_path)
@@ -289,7 +302,7 @@ class FoldingPolicy:
             return Decision(_action("move", F, n_path, path=np.repeat(target[None], n_path, 0)), "move", "regrasp",
                             note="the old presenting hand leaves the view")
         self.phase = "analyse"
-        self.misses = self.rotations = self.shakes = 0
+        self.misses = self.rotations = self.shakes = self.rejects = 0
         self.avoid_side = None
         return Decision(_action("move", H, n_path, path=np.repeat(self.present[None], n_path, 0)), "move", "regrasp",
                         note="the new holder takes the presenting position")
@@ -320,14 +333,15 @@ class FoldingPolicy:
         return project(obs["gripper_poses"][:, :3].astype(float), obs["intrinsics"].astype(float),
                        obs["extrinsics"].astype(float))[0]
 
-    def verify(self, obs, edges, z_ee) -> tuple[bool, str]:
-        """From the frame: is the cloth spread between the two hands? Its outline must be mostly
-        hem (physical edge pixels; skipped when edges is None), its silhouette must fill its
-        minimum-area rectangle, and no flap may hang outward past a hand."""
+    def verify(self, obs, edges, z_ee) -> tuple[bool, str, dict]:
+        """From the frame: is the cloth spread between the two hands? Its silhouette must fill its
+        minimum-area rectangle, no flap may hang outward past a hand, and (min_physical > 0) its
+        outline must be mostly hem (physical edge pixels; skipped when edges is None).
+        Returns (done, why, the measured values)."""
         v = self.cfg["verify"]
         mask = silhouette(obs["depth"], z_ee, self.gamma, int(self.cfg["corners"]["close_px"]))
         if mask.sum() < self.cfg["corners"]["min_cloth_px"]:
-            return False, "no cloth in view"
+            return False, "no cloth in view", {}
         # the grippers' bodies stand above the held points: keep only what lies below the line
         # through the two held points' pixels
         gu, gv = self._gripper_pixels(obs).T
@@ -339,7 +353,7 @@ class FoldingPolicy:
             line = np.full(W, gv.max())
         mask = mask & (np.arange(H)[:, None] >= line[None, :] + float(v["gripper_margin_px"]))
         if mask.sum() < self.cfg["corners"]["min_cloth_px"]:
-            return False, "no cloth below the grippers"
+            return False, "no cloth below the grippers", {}
         contour = outline(mask)
         fill = float(mask.sum() / max(cv2.contourArea(cv2.boxPoints(cv2.minAreaRect(contour.astype(np.float32)))), 1.0))
         if edges is None:     # a planner without edge classes (hough.py): the shape alone
@@ -359,5 +373,6 @@ class FoldingPolicy:
             over.append(float(max(sign * (cs - gu[arm]))) if len(cs) else 0.0)
         lim = v.get("max_overhang_px")
         ok = fill >= v["min_fill"] and phys >= v["min_physical"] and (lim is None or max(over) <= float(lim))
+        checks = {"fill": round(fill, 4), "physical": round(phys, 4), "overhang_px": [round(o, 1) for o in over]}
         return ok, (f"fill {fill:.2f} (>= {v['min_fill']}), outline physical {phys:.2f} (>= {v['min_physical']}), "
-                    f"overhang {over[0]:.0f}/{over[1]:.0f} px (<= {lim})")
+                    f"overhang {over[0]:.0f}/{over[1]:.0f} px (<= {lim})"), checks

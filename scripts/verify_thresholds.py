@@ -1,0 +1,99 @@
+"""How well would other after-Unfold check thresholds (policy.verify) have judged the spreads that
+attempts actually reached? Reads attempts.jsonl files from evaluate.py's episodes stage; every
+verify step is one sample: the values the check measured on the frame (fill, outline physical
+share, overhang) and whether the mesh was unfolded at that moment (the Unfold step's outcome).
+
+A false accept ends an attempt as a failure; a false reject costs a restart (more actions).
+Choose thresholds on training-towel attempts only (episodes.cloths=[train], seeds disjoint from
+the protocol's), never on cloths a-d.
+
+  python scripts/verify_thresholds.py outputs/reproduce/train_check/attempts.jsonl \
+      --fill 0.85 0.88 0.9 0.92 0.94 --physical 0 0.5 0.7
+"""
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import re
+import sys
+from pathlib import Path
+
+NOTE = re.compile(r"fill ([\d.]+).*physical ([\d.]+).*overhang (-?[\d.]+)/(-?[\d.]+)")
+
+
+def samples(paths, cloths=None) -> list[dict]:
+    """One dict per verify step: method, cloth, seed, fill, physical, overhang (max of both
+    hands, px), unfolded, coverage, held. Steps recorded before checks were stored are read
+    from the step's note."""
+    out, seen = [], set()
+    for p in paths:
+        for line in Path(p).read_text().splitlines():
+            r = json.loads(line)
+            if cloths and r.get("cloth") not in cloths:
+                continue
+            key = (r.get("cloth"), r["method"], r["seed"], r.get("fingerprint"))
+            if key in seen:          # an attempt appended twice (resumed runs)
+                continue
+            seen.add(key)
+            before = None
+            for s in r["steps"]:
+                if s["phase"] == "verify" and before is not None:
+                    c = s.get("checks")
+                    if c is None:
+                        m = NOTE.search(s.get("note", ""))
+                        if not m:
+                            continue
+                        f, ph, o0, o1 = map(float, m.groups())
+                        c = {"fill": f, "physical": ph, "overhang_px": [o0, o1]}
+                    if not c:        # no cloth below the grippers: nothing measured
+                        continue
+                    out.append({"cloth": r.get("cloth"), "method": r["method"], "seed": r["seed"],
+                                "fill": c["fill"], "physical": c["physical"],
+                                "overhang": max(c["overhang_px"]), "unfolded": bool(before["unfolded"]),
+                                "coverage": before["coverage"], "held": before["held_corners"]})
+                before = s.get("after")
+    return out
+
+
+def judge(rows, min_fill, min_physical, max_overhang):
+    acc = [r["fill"] >= min_fill and r["physical"] >= min_physical and
+           (max_overhang is None or r["overhang"] <= max_overhang) for r in rows]
+    fa = sum(a and not r["unfolded"] for a, r in zip(acc, rows))
+    fr = sum((not a) and r["unfolded"] for a, r in zip(acc, rows))
+    return fa, fr
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("attempts", nargs="+", help="attempts.jsonl files")
+    ap.add_argument("--cloths", nargs="*", default=["train"], help="cloths to read (default: train only)")
+    ap.add_argument("--fill", nargs="*", type=float, default=[0.85, 0.88, 0.9, 0.91, 0.92, 0.93, 0.94])
+    ap.add_argument("--physical", nargs="*", type=float, default=[0.0, 0.5, 0.7])
+    ap.add_argument("--overhang", nargs="*", type=float, default=[14.0])
+    ap.add_argument("--list", action="store_true", help="print every sample")
+    a = ap.parse_args(argv)
+    for p in a.attempts:
+        if not Path(p).is_file():
+            print(f"error: {p}: no such attempts file", file=sys.stderr)
+            return 2
+    rows = samples(a.attempts, set(a.cloths) if a.cloths else None)
+    if not rows:
+        print("error: no verify steps in " + ", ".join(a.attempts), file=sys.stderr)
+        return 2
+    pos = sum(r["unfolded"] for r in rows)
+    print(f"{len(rows)} verify steps ({pos} unfolded, {len(rows) - pos} not) from cloths {a.cloths or 'all'}, "
+          f"methods {sorted({r['method'] for r in rows})}")
+    if a.list:
+        for r in sorted(rows, key=lambda r: (r["unfolded"], r["fill"])):
+            print(f"  {r['cloth']:>5} {r['method']:>6} {r['seed']} fill {r['fill']:.3f} phys {r['physical']:.2f} "
+                  f"over {r['overhang']:5.1f}  unfolded {int(r['unfolded'])} cov {r['coverage']:.3f} held {r['held']}")
+    print(f"{'min_fill':>8} {'min_phys':>8} {'max_over':>8} {'false accept':>12} {'false reject':>12}")
+    for f, ph, o in itertools.product(a.fill, a.physical, a.overhang):
+        fa, fr = judge(rows, f, ph, o)
+        print(f"{f:8.2f} {ph:8.2f} {o:8.1f} {fa:6d} / {len(rows) - pos:<4d} {fr:6d} / {pos:<4d}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
