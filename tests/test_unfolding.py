@@ -470,3 +470,28 @@ def test_learned_pattern_needs_its_model(eval_cfg):
         state_model({"corner_state": None}, {"pattern": "learned"})
     with pytest.raises(ValueError, match="geometric' or 'learned"):
         state_model({}, {"pattern": "magic"})
+
+
+def test_grasp_outcomes_follow_the_free_hand_through_a_regrasp(tmp_path):
+    """scripts/grasp_outcomes.py: a grasp is scored by what the free hand holds after it, and a
+    regrasp swaps which hand is free."""
+    import subprocess
+    import sys
+
+    def grasp(true, pred, held, ok=True):
+        return {"phase": "analyse", "action": "grasp", "side": "left", "true": {"left": true}, "pred": {"left": pred},
+                "ok": ok, "after": {"unfolded": False, "coverage": 0.3, "held_corners": held}}
+
+    steps = [grasp(0, 0, [2, 1]),                 # arm 1 free: holds corner 1
+             grasp(0, 0, [2, -1]),                # off every corner
+             grasp(0, 2, [2, 3]),                 # state read wrong: not counted
+             {"phase": "regrasp", "action": "release", "after": {"held_corners": [-1, 1]}},
+             grasp(2, 2, [0, 1]),                 # now arm 0 is free: holds corner 0
+             grasp(2, 2, [-1, 1], ok=False)]      # found no cloth
+    f = tmp_path / "attempts.jsonl"
+    f.write_text(json.dumps({"cloth": "b", "method": "own", "seed": 1, "steps": steps}) + "\n")
+    r = subprocess.run([sys.executable, "scripts/grasp_outcomes.py", str(f)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    rows = {ln.split()[2]: ln.split()[3:7] for ln in r.stdout.splitlines()[1:]}
+    assert rows["real_corner"] == ["2", "1", "1", "0"]
+    assert rows["forward_visible"] == ["2", "1", "0", "1"]

@@ -1,0 +1,65 @@
+"""Where do the free hand's grasps land? For every Grasp / Follow-Edge that the corner analysis
+chose, the mesh says afterwards whether the free hand holds a corner (within
+world.success.corner_tol), holds cloth off every corner, or found no cloth. Grouped by cloth,
+action and the lateral point's true state, for steps whose state was read right, so that the
+grasp's aim is judged apart from the corner classification.
+
+  python scripts/grasp_outcomes.py outputs/reproduce/p20/attempts.jsonl
+"""
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import sys
+from pathlib import Path
+
+from clothsim.states import STATE_NAMES
+
+
+def outcomes(paths, all_steps: bool = False) -> dict:
+    out = collections.defaultdict(collections.Counter)
+    seen = set()
+    for p in paths:
+        for line in Path(p).read_text().splitlines():
+            r = json.loads(line)
+            key = (r.get("cloth"), r["method"], r["seed"], r.get("fingerprint"))
+            if key in seen:
+                continue
+            seen.add(key)
+            free = 1
+            for s in r["steps"]:
+                if s["phase"] == "regrasp" and s["action"] == "release":
+                    free = 1 - free            # the hands swap roles
+                if s["phase"] != "analyse" or s["action"] not in ("grasp", "follow_edge") or "after" not in s:
+                    continue
+                side = s.get("side")
+                t, pr = s.get("true", {}).get(side), s.get("pred", {}).get(side)
+                if t is None or (t != pr and not all_steps):
+                    continue
+                h = s["after"]["held_corners"][free]
+                what = "corner" if h >= 0 else ("no cloth" if s.get("ok") is False else "off corner")
+                out[(r.get("cloth"), s["action"], STATE_NAMES[t])][what] += 1
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("attempts", nargs="+", help="attempts.jsonl files")
+    ap.add_argument("--all", action="store_true", help="also steps whose state was read wrong")
+    a = ap.parse_args(argv)
+    for p in a.attempts:
+        if not Path(p).is_file():
+            print(f"error: {p}: no such attempts file", file=sys.stderr)
+            return 2
+    res = outcomes(a.attempts, a.all)
+    print(f"{'cloth':>6} {'action':>12} {'true state':>16} {'n':>4} {'corner':>7} {'off':>5} {'none':>5} {'corner %':>8}")
+    for (cloth, act, st), c in sorted(res.items()):
+        n = sum(c.values())
+        print(f"{cloth:>6} {act:>12} {st:>16} {n:4d} {c['corner']:7d} {c['off corner']:5d} {c['no cloth']:5d} "
+              f"{100 * c['corner'] / n:8.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
