@@ -386,3 +386,33 @@ def test_relief_recipe_trains_and_the_diagnostic_scripts_read_its_export(tiny_da
     assert r.returncode == 0, r.stderr[-2000:]
     row = r.stdout.strip().splitlines()[-1]
     assert row.count("(1.00)") == 4          # a dataset against itself: every ratio is 1
+
+
+def test_grasp_aim_judges_every_real_or_visible_corner_once(tiny_dataset):
+    """scripts/grasp_aim.py: one entry per lateral point whose true state is a real or visible
+    corner (with a free corner in view), a distance or None when the planner finds no target."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    try:
+        import grasp_aim
+    finally:
+        sys.path.pop(0)
+    from omegaconf import OmegaConf
+
+    from clothsim.configs import compose
+    from clothsim.dataset import Dataset
+
+    cfg = OmegaConf.to_container(compose("evaluate", []), resolve=True)
+    got = grasp_aim.aims(str(tiny_dataset), cfg)
+    ds = Dataset(tiny_dataset)
+    want = {"real_corner": 0, "forward_visible": 0}
+    for i in range(len(ds)):
+        c = ds.configuration(i)
+        for v in range(c["depth"].shape[0]):
+            free = [k for k in range(4) if k != int(c["held_corner"]) and c["corner_visible"][v][k]]
+            for s in ("left", "right"):
+                st = int(c[f"{s}_state"][v])
+                if free and st in (0, 2):
+                    want["real_corner" if st == 0 else "forward_visible"] += 1
+    assert {k: len(v) for k, v in got.items()} == want and sum(want.values()) > 0
+    for v in got.values():
+        assert all(x is None or (np.isfinite(x[0]) and x[0] >= 0 and x[1] >= 0) for x in v)

@@ -1,0 +1,82 @@
+"""How far from the true corner does the planner aim? On dataset frames, for each lateral point
+whose true state is real corner or folded forward with the corner visible, the planner's target
+(corners.locate, given the true state, so the aim is judged apart from the classification, and
+the exact mesh edge labels, so apart from perception) against the nearest free corner's pixel.
+Distances in pixels and in metres at the corner's depth; "within tol" uses
+world.success.corner_tol, the radius in which a held point counts as the corner.
+
+    python scripts/grasp_aim.py data/test_b_s1000 data/paper_train_s0 --every 4
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+import unfolding  # noqa: F401  (import before clothsim)
+from clothsim.dataset import Dataset
+from clothsim.states import FORWARD_VISIBLE, REAL_CORNER, STATE_NAMES
+from unfolding.corners import PHYSICAL, analyse, locate
+
+
+def aims(root: str, cfg: dict, every: int = 1, configs=None) -> dict:
+    """{state name: [(distance px, distance m) or None when the planner finds no target]}"""
+    from clothsim.camera import project
+
+    ccfg, gamma = cfg["policy"]["corners"], cfg["world"]["labels"]["gamma"]
+    ds = Dataset(root)
+    out = {STATE_NAMES[s]: [] for s in (REAL_CORNER, FORWARD_VISIBLE)}
+    idx = range(len(ds)) if configs is None else configs
+    for i in idx:
+        c = ds.configuration(i)
+        held = int(c["held_corner"])
+        for v in range(0, c["depth"].shape[0], every):
+            depth, z = c["depth"][v], float(c["z_ee"][v])
+            lab = c["labels_exact"][v]
+            rr, cc = np.nonzero(lab)
+            K, T = c["intrinsics"][v].astype(float), c["extrinsics"][v].astype(float)
+            hp = project(c["gripper_poses"][v][None, 0, :3].astype(float), K, T)[0][0]
+            an = analyse(depth, z, gamma, rr, cc, (lab[rr, cc] == PHYSICAL).astype(np.float32), ccfg, held_px=hp)
+            free = [k for k in range(4) if k != held and c["corner_visible"][v][k]]
+            for s in ("left", "right"):
+                st = int(c[f"{s}_state"][v])
+                if st not in (REAL_CORNER, FORWARD_VISIBLE) or not free:
+                    continue
+                corner, _, _ = locate(an, an[s], st, ccfg)
+                if corner is None:
+                    out[STATE_NAMES[st]].append(None)
+                    continue
+                d = min(float(np.hypot(*(np.asarray(corner, float) - c["corner_pixels"][v][k]))) for k in free)
+                out[STATE_NAMES[st]].append((d, d * z / K[0, 0]))
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("datasets", nargs="+")
+    ap.add_argument("--every", type=int, default=1, help="use every n-th view")
+    a = ap.parse_args(argv)
+    from omegaconf import OmegaConf
+
+    from clothsim.configs import compose
+
+    cfg = OmegaConf.to_container(compose("evaluate", []), resolve=True)
+    tol = float(cfg["world"]["success"]["corner_tol"])
+    print(f"{'dataset':>22} {'true state':>16} {'n':>4} {'no target':>9} {'median px':>9} {'median m':>8} "
+          f"{'within tol':>10}")
+    for root in a.datasets:
+        for st, v in aims(root, cfg, a.every).items():
+            got = [x for x in v if x is not None]
+            if not v:
+                continue
+            med = np.median([x[0] for x in got]) if got else float("nan")
+            medm = np.median([x[1] for x in got]) if got else float("nan")
+            ok = sum(x[1] <= tol for x in got)
+            print(f"{root[-22:]:>22} {st:>16} {len(v):4d} {len(v) - len(got):9d} {med:9.1f} {medm:8.3f} "
+                  f"{100 * ok / len(v):9.1f}%")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
