@@ -48,13 +48,13 @@ retreat:                 # after a release or a missed grasp the open free hand 
 verify:                  # after Unfold, from the frame: done, or release and start again
   min_fill: 0.92         # silhouette area / its minimum-area rectangle. Chosen on training-towel
                          # attempts only (seeds 300000-300049, scripts/verify_thresholds.py): 0.85
-                         # accepted 11 of 68 spreads that were not unfolded (a hand short of its
+                         # accepted 21 of 68 spreads that were not unfolded (a hand short of its
                          # corner, coverage < 0.9); 0.92 with max_overhang_px 10 accepts none and
                          # rejects 27 of 120 unfolded ones (each costs a restart)
   min_physical: 0.0      # fraction of outline edge pixels classified physical (seed 003's "the
                          # physical edges form a square"). Off: the edge models never see a spread
                          # towel, and their share does not tell unfolded (0.37-0.74) from not
-                         # (0.39-0.77) on those steps; 0.7 rejected 41 of 48 unfolded spreads
+                         # (0.39-0.77) on those steps; 0.7 rejected 76 of 120 unfolded spreads
   gripper_margin_px: 3   # the silhouette above the line through the held points (grippers) is cut
   corner_rows_px: 25     # a held corner: within this many rows below a hand, the cloth reaches
   max_overhang_px: 10    # at most this far outward past the hand's column (null = not checked).
