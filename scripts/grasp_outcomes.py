@@ -10,36 +10,28 @@ from __future__ import annotations
 
 import argparse
 import collections
-import json
 import sys
-from pathlib import Path
 
+from attempt_records import missing, records
 from clothsim.states import STATE_NAMES
 
 
 def outcomes(paths, all_steps: bool = False) -> dict:
     out = collections.defaultdict(collections.Counter)
-    seen = set()
-    for p in paths:
-        for line in Path(p).read_text().splitlines():
-            r = json.loads(line)
-            key = (r.get("cloth"), r["method"], r["seed"], r.get("fingerprint"))
-            if key in seen:
+    for r in records(paths):
+        free = 1
+        for s in r["steps"]:
+            if s["phase"] == "regrasp" and s["action"] == "release":
+                free = 1 - free            # the hands swap roles
+            if s["phase"] != "analyse" or s["action"] not in ("grasp", "follow_edge") or "after" not in s:
                 continue
-            seen.add(key)
-            free = 1
-            for s in r["steps"]:
-                if s["phase"] == "regrasp" and s["action"] == "release":
-                    free = 1 - free            # the hands swap roles
-                if s["phase"] != "analyse" or s["action"] not in ("grasp", "follow_edge") or "after" not in s:
-                    continue
-                side = s.get("side")
-                t, pr = s.get("true", {}).get(side), s.get("pred", {}).get(side)
-                if t is None or (t != pr and not all_steps):
-                    continue
-                h = s["after"]["held_corners"][free]
-                what = "corner" if h >= 0 else ("no cloth" if s.get("ok") is False else "off corner")
-                out[(r.get("cloth"), s["action"], STATE_NAMES[t])][what] += 1
+            side = s.get("side")
+            t, pr = s.get("true", {}).get(side), s.get("pred", {}).get(side)
+            if t is None or (t != pr and not all_steps):
+                continue
+            h = s["after"]["held_corners"][free]
+            what = "corner" if h >= 0 else ("no cloth" if s.get("ok") is False else "off corner")
+            out[(r.get("cloth"), s["action"], STATE_NAMES[t])][what] += 1
     return out
 
 
@@ -48,10 +40,9 @@ def main(argv=None) -> int:
     ap.add_argument("attempts", nargs="+", help="attempts.jsonl files")
     ap.add_argument("--all", action="store_true", help="also steps whose state was read wrong")
     a = ap.parse_args(argv)
-    for p in a.attempts:
-        if not Path(p).is_file():
-            print(f"error: {p}: no such attempts file", file=sys.stderr)
-            return 2
+    if err := missing(a.attempts):
+        print(err, file=sys.stderr)
+        return 2
     res = outcomes(a.attempts, a.all)
     print(f"{'cloth':>6} {'action':>12} {'true state':>16} {'n':>4} {'corner':>7} {'off':>5} {'none':>5} {'corner %':>8}")
     for (cloth, act, st), c in sorted(res.items()):

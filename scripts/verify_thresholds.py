@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import json
 import re
 import sys
-from pathlib import Path
+
+from attempt_records import missing, records
 
 NOTE = re.compile(r"fill ([\d.]+).*physical ([\d.]+).*overhang (-?[\d.]+)/(-?[\d.]+)")
 
@@ -26,33 +26,25 @@ def samples(paths, cloths=None) -> list[dict]:
     """One dict per verify step: method, cloth, seed, fill, physical, overhang (max of both
     hands, px), unfolded, coverage, held. Steps recorded before checks were stored are read
     from the step's note."""
-    out, seen = [], set()
-    for p in paths:
-        for line in Path(p).read_text().splitlines():
-            r = json.loads(line)
-            if cloths and r.get("cloth") not in cloths:
-                continue
-            key = (r.get("cloth"), r["method"], r["seed"], r.get("fingerprint"))
-            if key in seen:          # an attempt appended twice (resumed runs)
-                continue
-            seen.add(key)
-            before = None
-            for s in r["steps"]:
-                if s["phase"] == "verify" and before is not None:
-                    c = s.get("checks")
-                    if c is None:
-                        m = NOTE.search(s.get("note", ""))
-                        if not m:
-                            continue
-                        f, ph, o0, o1 = map(float, m.groups())
-                        c = {"fill": f, "physical": ph, "overhang_px": [o0, o1]}
-                    if not c:        # no cloth below the grippers: nothing measured
+    out = []
+    for r in records(paths, cloths):
+        before = None
+        for s in r["steps"]:
+            if s["phase"] == "verify" and before is not None:
+                c = s.get("checks")
+                if c is None:
+                    m = NOTE.search(s.get("note", ""))
+                    if not m:
                         continue
-                    out.append({"cloth": r.get("cloth"), "method": r["method"], "seed": r["seed"],
-                                "fill": c["fill"], "physical": c["physical"],
-                                "overhang": max(c["overhang_px"]), "unfolded": bool(before["unfolded"]),
-                                "coverage": before["coverage"], "held": before["held_corners"]})
-                before = s.get("after")
+                    f, ph, o0, o1 = map(float, m.groups())
+                    c = {"fill": f, "physical": ph, "overhang_px": [o0, o1]}
+                if not c:        # no cloth below the grippers: nothing measured
+                    continue
+                out.append({"cloth": r.get("cloth"), "method": r["method"], "seed": r["seed"],
+                            "fill": c["fill"], "physical": c["physical"],
+                            "overhang": max(c["overhang_px"]), "unfolded": bool(before["unfolded"]),
+                            "coverage": before["coverage"], "held": before["held_corners"]})
+            before = s.get("after")
     return out
 
 
@@ -73,10 +65,9 @@ def main(argv=None) -> int:
     ap.add_argument("--overhang", nargs="*", type=float, default=[14.0])
     ap.add_argument("--list", action="store_true", help="print every sample")
     a = ap.parse_args(argv)
-    for p in a.attempts:
-        if not Path(p).is_file():
-            print(f"error: {p}: no such attempts file", file=sys.stderr)
-            return 2
+    if err := missing(a.attempts):
+        print(err, file=sys.stderr)
+        return 2
     rows = samples(a.attempts, set(a.cloths) if a.cloths else None)
     if not rows:
         print("error: no verify steps in " + ", ".join(a.attempts), file=sys.stderr)

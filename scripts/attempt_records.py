@@ -1,0 +1,29 @@
+"""Reading evaluate.py's attempts.jsonl files for the diagnostic scripts (verify_thresholds.py,
+grasp_outcomes.py): each attempt once, however many files or resumed runs hold it."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from clothsim.dataset import read_jsonl
+
+
+def missing(paths) -> str | None:
+    """An error line for the first path that is not a file, or None."""
+    for p in paths:
+        if not Path(p).is_file():
+            return f"error: {p}: no such attempts file"
+    return None
+
+
+def records(paths, cloths=None):
+    """The attempts in paths (a cut last line is dropped), each (cloth, method, seed,
+    fingerprint) once; only those of `cloths` when given."""
+    seen = set()
+    for p in paths:
+        for r in read_jsonl(p):
+            if cloths and r.get("cloth") not in cloths:
+                continue
+            key = (r.get("cloth"), r["method"], r["seed"], r.get("fingerprint"))
+            if key not in seen:
+                seen.add(key)
+                yield r
