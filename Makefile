@@ -6,7 +6,7 @@ export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= osmesa
 STAMP := $(VENV)/.installed
 
-.PHONY: reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own train-scale train-scale-local train-scale-own train-scale-global evaluate bench-perception plots dataset-size table3 bench-forests train-forest-edges train-hough-corner train-corner-state lateral-accuracy
+.PHONY: reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own train-scale train-scale-local train-scale-own train-scale-global evaluate bench-perception plots dataset-size table3 bench-forests train-forest-edges train-hough-corner train-corner-state train-corner-locator grasp-aim lateral-accuracy
 
 $(STAMP): pyproject.toml
 	@if ! ldconfig -p | grep -q libOSMesa; then \
@@ -39,8 +39,9 @@ demo: $(STAMP)
 	wait $$pa && wait $$pb || { echo "demo training failed: see $(DEMO)-local.log, $(DEMO)-global.log"; exit 1; }
 	$(DEMO_TRAIN) model=edge_unet threads=2 hydra.run.dir=$(DEMO)/edge_unet
 	$(DEMO_TRAIN) model=corner_state threads=2 trainer.max_time=00:00:01:00 hydra.run.dir=$(DEMO)/corner_state > $(DEMO)-corner_state.log 2>&1
+	$(DEMO_TRAIN) model=corner_locator threads=2 trainer.max_time=00:00:01:00 hydra.run.dir=$(DEMO)/corner_locator > $(DEMO)-corner_locator.log 2>&1
 	$(PY) evaluate.py models.local=$(DEMO)/local_patch/model.onnx models.global=$(DEMO)/global_fcn/model.onnx \
-	  models.own=$(DEMO)/edge_unet/model.onnx models.corner_state=$(DEMO)/corner_state/model.onnx validation.dataset_dir=data/demo_train data.configurations=2 data.views=4 \
+	  models.own=$(DEMO)/edge_unet/model.onnx models.corner_state=$(DEMO)/corner_state/model.onnx models.corner_locator=$(DEMO)/corner_locator/model.onnx validation.dataset_dir=data/demo_train data.configurations=2 data.views=4 \
 	  "test_dir='data/demo_test_{cloth}_s1000'" episodes.attempts=$(DEMO_ATTEMPTS) 'episodes.methods=[own,oracle]' \
 	  episodes.reduced=true episodes.resume=false out=$(DEMO)/evaluate
 	@echo "demo results: $(DEMO)/evaluate (table3.txt, tables12.txt, episodes_strip.png, unfolding_success.png)"
@@ -125,7 +126,7 @@ evaluate: $(STAMP)
 # Needs the trained models (make table3).
 REPRO = outputs/reproduce
 reproduce: $(STAMP)
-	@for f in outputs/runs/local_patch_scale/model.onnx outputs/runs/global_fcn/model.onnx outputs/runs/edge_unet_scale/model.onnx outputs/runs/corner_state/model.onnx; do \
+	@for f in outputs/runs/local_patch_scale/model.onnx outputs/runs/global_fcn/model.onnx outputs/runs/edge_unet_scale/model.onnx outputs/runs/corner_state/model.onnx outputs/runs/corner_locator/model.onnx; do \
 	  test -f $$f || { echo "missing $$f: train the models first (make table3, about 2 hours on 2 cores)"; exit 1; }; done
 	time $(PY) evaluate.py $(EVAL_MODELS) stages=[episodes] episodes.attempts=20 'episodes.methods=[own,oracle]' out=$(REPRO)/p20
 	time $(PY) evaluate.py $(EVAL_MODELS) stages=[episodes] episodes.attempts=100 \
@@ -151,6 +152,16 @@ train-forest-edges: $(STAMP)
 
 train-corner-state: $(STAMP)
 	$(PY) train.py model=corner_state threads=$(TRAIN_THREADS) hydra.run.dir=outputs/runs/corner_state callbacks.progress.refresh_rate=20
+
+# the corner locator (policy.locator): the same windows as corner_state, about 25 min on 2 cores
+train-corner-locator: $(STAMP)
+	$(PY) train.py model=corner_locator threads=$(TRAIN_THREADS) hydra.run.dir=outputs/runs/corner_locator callbacks.progress.refresh_rate=20
+
+# where the planner aims for real / visible corners, on the training towel's validation
+# configurations: following the hem (corners.locate) against the corner locator
+grasp-aim: $(STAMP)
+	$(PY) scripts/grasp_aim.py data/paper_train_s0 --val-only
+	$(PY) scripts/grasp_aim.py data/paper_train_s0 --val-only --locator outputs/runs/corner_locator/model.onnx
 
 lateral-accuracy: $(STAMP)
 	$(PY) scripts/lateral_accuracy.py data/test_a_s1000 data/test_b_s1000 data/test_c_s1000 data/test_d_s1000 \

@@ -24,6 +24,7 @@ models:                    # ONNX exports (train.py writes <run>/model.onnx)
   forest_edges: null       # forest baseline (train.py model=forest_edges writes <run>/model.npz)
   hough_corner: null       # method=hough's Hough forest (train.py model=hough_corner, <run>/model.npz)
   corner_state: outputs/runs/corner_state/model.onnx   # policy.pattern=learned (train.py model=corner_state)
+  corner_locator: outputs/runs/corner_locator/model.onnx   # policy.locator (train.py model=corner_locator)
 beta: 0.6                  # Eq. 5 (paper: 0.6)
 threshold: 0.5             # a pixel is physical when Y > threshold
 threads: null              # onnxruntime intra-op threads

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from unfolding.statenet import CornerStateModel, lateral_input
+from unfolding.statenet import CornerLocatorModel, CornerStateModel, heat_peak, lateral_input, to_frame, to_net
 
 from .test_edgenet import _train_cfg, tiny_dataset  # noqa: F401  (session fixture)
 
@@ -110,7 +110,8 @@ def test_train_export_and_runtime_agree(tiny_dataset, tmp_path):  # noqa: F811
     from clothsim.configs import compose
     from unfolding.controller import OracleController
 
-    ec = OmegaConf.to_container(compose("evaluate", [f"models.corner_state={onnx_path}"]), resolve=True)
+    ec = OmegaConf.to_container(compose("evaluate", [f"models.corner_state={onnx_path}", "policy.locator.states=[]"]),
+                                resolve=True)
     assert ec["policy"]["pattern"] == "learned"
     ec["policy"]["corners"].update(ccfg)
     ctl = OracleController.from_config(ec)
@@ -134,3 +135,95 @@ def test_runtime_rejects_missing_and_foreign_models(tmp_path):
                       dynamo=False)
     with pytest.raises(ValueError, match="not a corner_state model"):
         CornerStateModel(tmp_path / "other.onnx")
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+@pytest.mark.parametrize("window", [20, 40])
+def test_net_coordinates_are_where_lateral_input_draws_a_pixel(side, window):
+    """to_net maps a frame pixel to where lateral_input puts it (mirrored on the right), and
+    to_frame inverts it: the locator's targets and peaks share the window's geometry."""
+    H, W = 60, 70
+    depth, mask = np.ones((H, W), np.float32), np.ones((H, W), bool)
+    cfg = dict(CFG, min_window_px=window, max_window_px=window)
+    point = (40, 30)
+    for pix in [(41, 25), (45, 33), (38, 21)] if side == "left" else [(39, 25), (35, 33), (42, 21)]:
+        x = lateral_input(depth, 1.0, mask, np.array([pix[1]]), np.array([pix[0]]), np.array([0.9], np.float32),
+                          point, side, cfg)
+        lit = np.argwhere(x[2] > 0)                   # (row, col) of the net pixels it touches
+        xy = to_net([pix], point, side, window, cfg)[0]
+        assert len(lit) and np.abs(lit[:, ::-1] - xy).max() <= 0.5 + 1e-9, (lit, xy)
+        np.testing.assert_allclose(to_frame([xy], point, side, window, cfg)[0], pix, atol=1e-9)
+
+
+def test_heat_peak_refines_the_argmax_cell():
+    heat = np.zeros((10, 10))
+    heat[4, 6], heat[4, 7] = 0.6, 0.4          # peak between cells 6 and 7 of row 4
+    x, y = heat_peak(heat / heat.sum(), 20)    # stride 2 net px per cell
+    assert x == pytest.approx((6.4 + 0.5) * 2 - 0.5) and y == pytest.approx((4 + 0.5) * 2 - 0.5)
+
+
+def test_locator_trains_exports_and_finds_corners_in_the_frame(tiny_dataset, tmp_path):  # noqa: F811
+    import onnx
+    import torch
+
+    from clothsim.dataset import Dataset
+    from unfolding.corners import lateral_pixels, outline, silhouette
+    from unfolding.statenet import window_size
+    from unfolding.statetrain import build_samples, load_checkpoint, run
+
+    over = ["model=corner_locator", "model.input.min_window_px=16", "model.input.size=20",
+            "model.input.min_cloth_px=20", "model.net.widths=[8,16,16]", "trainer.max_epochs=2",
+            "callbacks.progress.refresh_rate=0", "logger=[]"]
+    metric = run(_train_cfg(tiny_dataset, tmp_path, *over))
+    assert metric is not None and 0.0 <= metric <= 1.0
+    ckpts = sorted(tmp_path.rglob("best-*.ckpt"))
+    onnx_path = next(tmp_path.rglob("model.onnx"))
+    onnx.checker.check_model(onnx.load(onnx_path))
+    module = load_checkpoint(ckpts[-1], "corner_locator")
+    with pytest.raises(ValueError, match="not a corner_state checkpoint"):
+        load_checkpoint(ckpts[-1])
+    inp = dict(module.hparams.input)
+    x, y, conf, k = build_samples(tiny_dataset, inp, progress=False, corners=True)
+    assert k.shape == (len(x), 2, 2) and np.isfinite(k).any()
+    # the targets, mapped back to the frame, are the dataset's free-corner pixels
+    c = Dataset(tiny_dataset).configuration(0)
+    hc, depth, z = int(c["held_corner"]), c["depth"][0], float(c["z_ee"][0])
+    mask = silhouette(depth, z, float(inp["gamma"]), int(inp["close_px"]))
+    lat = lateral_pixels(outline(mask), float(inp["tie_px"]))
+    for j, side in enumerate(("left", "right")):
+        ok = np.isfinite(k[j, :, 0])
+        back = to_frame(k[j][ok], lat[side], side, window_size(mask, inp), inp)
+        np.testing.assert_allclose(back, c["corner_pixels"][0][[(hc + 1) % 4, (hc + 3) % 4]][ok], atol=1e-3)
+        assert c["corner_visible"][0][[(hc + 1) % 4, (hc + 3) % 4]][ok].all()
+    # ONNX probabilities equal the Lightning module's
+    xt = torch.from_numpy(x.astype(np.float32))
+    with torch.no_grad():
+        heat, pres = module.net(xt)
+        heat_t = torch.softmax(heat.flatten(1), 1).view_as(heat).numpy()
+        pres_t = torch.sigmoid(pres).numpy()
+    m = CornerLocatorModel(onnx_path)
+    heat_o, pres_o = m.sess.run(None, {"x": x.astype(np.float32)})
+    assert heat_o.shape == (len(x), 10, 10)
+    np.testing.assert_allclose(heat_o, heat_t, atol=1e-5)
+    np.testing.assert_allclose(pres_o, pres_t, atol=1e-5)
+    np.testing.assert_allclose(heat_o.sum((1, 2)), 1.0, atol=1e-5)
+    # the runtime: per side, the peak in frame pixels and P(present), from the same window
+    lab = c["labels"][0]
+    rr, cc = np.nonzero(lab)
+    pr = (lab[rr, cc] == 1).astype(np.float32)
+
+    class _Lat:
+        def __init__(self, px):
+            self.pixel = px
+
+    an = {"mask": mask, "left": _Lat(lat["left"]), "right": _Lat(lat["right"])}
+    got = m.locations(depth, z, rr, cc, pr, an)
+    for j, side in enumerate(("left", "right")):
+        want = to_frame([heat_peak(heat_o[j], 20)], lat[side], side, window_size(mask, inp), inp)[0]
+        assert np.abs(np.subtract(got[side][0], want)).max() <= 0.5 + 1e-9
+        assert got[side][1] == pytest.approx(float(pres_o[j]), abs=1e-6)
+    # a model of the other kind is refused by name
+    with pytest.raises(ValueError, match="not a corner_state model"):
+        CornerStateModel(onnx_path)
+    with pytest.raises(FileNotFoundError, match="corner_locator"):
+        CornerLocatorModel(tmp_path / "none.onnx")

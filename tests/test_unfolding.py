@@ -462,6 +462,51 @@ def test_learned_pattern_replaces_the_geometric_one_and_keeps_its_geometry(world
     assert err < cfg["world"]["robot"]["grasp_radius"], err
 
 
+class _StubLocator:
+    """Stands in for statenet.CornerLocatorModel: one peak per side."""
+
+    def __init__(self, found):
+        self.found = found
+
+    def locations(self, depth, z_ee, rows, cols, prob, analysis):
+        return self.found
+
+
+def test_corner_locator_names_the_visible_corner_unless_unsure_or_excluded(world, eval_cfg):
+    w, cfg = world
+    gamma = cfg["world"]["labels"]["gamma"]
+    obs, edges, gt, _ = _frame(w, cfg, _diamond(w))
+    pcfg = dict(eval_cfg["policy"], locator={"states": ["forward_visible"], "min_presence": 0.5})
+    probe = FoldingPolicy(pcfg, gamma, _StubStates(FORWARD_VISIBLE)).act(obs, edges)
+    mask = probe.analysis["mask"]
+    rr, cc = np.nonzero(mask)
+    inner = (int(np.median(cc)), int(np.median(rr)))     # on the cloth, far from any corner
+    off = (int(cc.max()) + 30, inner[1])                   # off the cloth, to the right
+    low = (int(cc[rr == rr.max()].mean()), int(rr.max()))  # the lowest point: never grasped
+
+    def act(found):
+        pol = FoldingPolicy(pcfg, gamma, _StubStates(FORWARD_VISIBLE), _StubLocator(found))
+        return pol.act(obs, edges)
+
+    d = act({"left": (inner, 0.9), "right": (inner, 0.9)})
+    assert d.name == "grasp" and "corner locator's peak (p 0.90)" in d.analysis[d.side].reason
+    tol = pcfg["grasp"]["inward_px"] + 1                   # the grasp aims this far further in
+    assert np.hypot(*np.subtract(d.pixels[0], inner)) <= tol, d.pixels
+    # a peak off the cloth is moved onto its nearest silhouette pixel
+    d = act({"left": (off, 0.9), "right": (off, 0.9)})
+    k = int(np.argmin((cc - off[0]) ** 2 + (rr - off[1]) ** 2))
+    assert d.name == "grasp" and np.hypot(d.pixels[0][0] - cc[k], d.pixels[0][1] - rr[k]) <= tol, d.pixels
+    # unsure, or at an excluded corner: the hem is followed instead (as without a locator)
+    ref = FoldingPolicy(pcfg, gamma, _StubStates(FORWARD_VISIBLE)).act(obs, edges)
+    for found, why in (((inner, 0.2), "sees no free corner: p 0.20"), ((low, 0.9), "peak is at the lowest point")):
+        d = act({"left": found, "right": found})
+        assert why in d.analysis["left"].reason and why in d.analysis["right"].reason
+        assert d.name == ref.name and d.pixels == ref.pixels
+    # states it is not asked for keep the geometric target
+    pol = FoldingPolicy(pcfg, gamma, _StubStates(REAL_CORNER), _StubLocator({"left": (inner, 0.9), "right": (inner, 0.9)}))
+    assert "corner locator" not in pol.act(obs, edges).analysis["left"].reason
+
+
 def test_learned_pattern_needs_its_model(eval_cfg):
     from unfolding.controller import state_model
 
@@ -470,6 +515,14 @@ def test_learned_pattern_needs_its_model(eval_cfg):
         state_model({"corner_state": None}, {"pattern": "learned"})
     with pytest.raises(ValueError, match="geometric' or 'learned"):
         state_model({}, {"pattern": "magic"})
+    from unfolding.controller import locator_model
+
+    assert locator_model({}, {"pattern": "geometric", "locator": {"states": ["forward_visible"]}}) is None
+    assert locator_model({}, {"pattern": "learned", "locator": {"states": []}}) is None
+    with pytest.raises(ValueError, match="models.corner_locator"):
+        locator_model({"corner_locator": None}, {"pattern": "learned", "locator": {"states": ["forward_visible"]}})
+    with pytest.raises(ValueError, match="forward_hidden"):
+        locator_model({}, {"pattern": "learned", "locator": {"states": ["forward_hidden"]}})
 
 
 def test_grasp_outcomes_follow_the_free_hand_through_a_regrasp(tmp_path):

@@ -32,6 +32,14 @@ corners:                 # corner analysis (src/unfolding/corners.py)
                          # to the held one: within 2.1 px in 99 % of frames, never an adjacent
                          # corner within 12 px) or of the presenting gripper (the held corner)
   junction_px: 3         # a followed hem ending this close to a non-physical edge runs under it
+locator:                 # (pattern: learned) the corner to grasp from the corner locator, a heat map on
+                         # the corner-state window (statenet.CornerLocatorModel, models.corner_locator)
+  states: [real_corner, forward_visible]   # patterns whose corner it names ([] = follow the hem,
+                         # corners.locate). On the training towel's validation configurations (make
+                         # grasp-aim) the target lies within corner_tol of a free corner for 98.3 % of
+                         # real corners (the lateral point: 92.2 %) and 98.4 % of visible ones (the
+                         # hem's first turn: 42.9 %)
+  min_presence: 0.5      # its P(a free corner in the window) below which the hem is followed instead
 grasp:
   depth_window_px: 3     # depth of the target: a low percentile of the cloth pixels within this
   depth_percentile: 25   # radius (the silhouette's flying pixels lie behind the cloth)

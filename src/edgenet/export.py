@@ -58,8 +58,8 @@ def export_module(module, path, opset: int = 17) -> Path:
 
 
 def write_onnx(wrap: nn.Module, dummy, path, input_name: str, dynamic_axes: dict, meta: dict,
-               opset: int = 17) -> Path:
-    """Export wrap (eval mode) with its output named "prob", add the metadata, check the graph,
+               opset: int = 17, output_names=("prob",)) -> Path:
+    """Export wrap (eval mode) with its outputs named output_names, add the metadata, check the graph,
     and write it to path atomically (temp file, then rename)."""
     import onnx
 
@@ -68,7 +68,7 @@ def write_onnx(wrap: nn.Module, dummy, path, input_name: str, dynamic_axes: dict
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
     os.close(fd)
     try:
-        torch.onnx.export(wrap.eval(), (dummy,), tmp, input_names=[input_name], output_names=["prob"],
+        torch.onnx.export(wrap.eval(), (dummy,), tmp, input_names=[input_name], output_names=list(output_names),
                           dynamic_axes=dynamic_axes, opset_version=opset, dynamo=False)
         m = onnx.load(tmp)
         for k, v in meta.items():

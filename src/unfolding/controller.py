@@ -72,6 +72,27 @@ def state_model(models: dict, policy: dict, threads=None):
     return CornerStateModel(path, threads=threads)
 
 
+def locator_model(models: dict, policy: dict, threads=None):
+    """The learned corner locator when policy.locator.states names patterns (with the learned
+    pattern) and models.corner_locator is set; None (follow the hem, corners.locate) otherwise."""
+    lc = policy.get("locator") or {}
+    if policy.get("pattern", "geometric") == "geometric" or not lc.get("states"):
+        return None
+    from clothsim.states import STATE_NAMES
+
+    bad = [s for s in lc["states"] if s not in ("real_corner", "forward_visible")]
+    if bad:
+        raise ValueError(f"policy.locator.states: the locator names a corner to grasp, for real_corner or "
+                         f"forward_visible only; got {bad} (states: {list(STATE_NAMES)})")
+    path = (models or {}).get("corner_locator")
+    if not path:
+        raise ValueError("policy.locator.states needs models.corner_locator=<train.py model=corner_locator run>"
+                         "/model.onnx (or policy.locator.states=[] to follow the hem)")
+    from .statenet import CornerLocatorModel
+
+    return CornerLocatorModel(path, threads=threads)
+
+
 class Controller:
     """ONNX perception (edgenet.runtime.OnnxPerception) -> FoldingPolicy."""
 
@@ -85,7 +106,8 @@ class Controller:
         kw = {("global_" if k == "global" else k): models[k] for k in NEEDS[method]}
         self.method = method
         self.perception = OnnxPerception(**kw, beta=beta, threshold=threshold, threads=threads)
-        self.policy = FoldingPolicy(dict(policy), self.perception.pp.gamma, state_model(models, policy, threads))
+        self.policy = FoldingPolicy(dict(policy), self.perception.pp.gamma, state_model(models, policy, threads),
+                                    locator_model(models, policy, threads))
 
     @classmethod
     def from_config(cls, cfg, method: str | None = None) -> "Controller":
@@ -117,7 +139,8 @@ class OracleController(Controller):
 
     def __init__(self, *, policy: dict, gamma: float, models: dict | None = None, threads: int | None = None):
         self.perception = None
-        self.policy = FoldingPolicy(dict(policy), gamma, state_model(models, policy, threads))
+        self.policy = FoldingPolicy(dict(policy), gamma, state_model(models, policy, threads),
+                                    locator_model(models, policy, threads))
 
     @classmethod
     def from_config(cls, cfg, method=None) -> "OracleController":

@@ -172,6 +172,8 @@ def fingerprint(cfg: dict, method: str | None = None) -> str:
     used = {k for m in methods for k in NEEDS.get(m, ())}
     if (cfg.get("policy") or {}).get("pattern", "geometric") != "geometric":
         used.add("corner_state")
+        if ((cfg.get("policy") or {}).get("locator") or {}).get("states"):
+            used.add("corner_locator")
     for k, v in sorted((cfg.get("models") or {}).items()):
         if k in used and v and Path(v).is_file():
             h.update(f"{k}:{Path(v).stat().st_size}:{Path(v).stat().st_mtime_ns}".encode())

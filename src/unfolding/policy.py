@@ -34,7 +34,7 @@ import numpy as np
 
 from clothsim.camera import backproject, project
 from clothsim.env import ACTIONS
-from clothsim.states import BACKWARD, FORWARD_HIDDEN, FORWARD_VISIBLE, REAL_CORNER, UNKNOWN
+from clothsim.states import BACKWARD, FORWARD_HIDDEN, FORWARD_VISIBLE, REAL_CORNER, STATE_NAMES, UNKNOWN
 from edgenet.pipeline import z_ee_from
 
 from .corners import analyse, locate, lowest_point, outline, outline_band, silhouette
@@ -80,11 +80,14 @@ def resample(points: np.ndarray, n: int) -> np.ndarray:
 
 class FoldingPolicy:
     """state_model: a statenet.CornerStateModel that reads each lateral point's folding pattern
-    (policy.pattern: learned); None reads it from the edges as seed 003 does (geometric)."""
+    (policy.pattern: learned); None reads it from the edges as seed 003 does (geometric).
+    locator: a statenet.CornerLocatorModel that names the corner to grasp for the patterns in
+    policy.locator.states (with the learned pattern); None follows the hem (corners.locate)."""
 
-    def __init__(self, cfg: dict, gamma: float, state_model=None):
+    def __init__(self, cfg: dict, gamma: float, state_model=None, locator=None):
         self.cfg, self.gamma = cfg, float(gamma)
         self.state_model = state_model
+        self.locator = locator
         self.reset()
 
     def reset(self) -> None:
@@ -243,18 +246,49 @@ class FoldingPolicy:
 
     def _learned_states(self, a: dict, depth, z_ee: float, edges) -> None:
         """Replace each lateral point's pattern with the learned classifier's, and find where to
-        act for it (corners.locate); a pattern with nothing to act on is judged but not acted on."""
+        act for it (the corner locator's peak, or corners.locate); a pattern with nothing to act
+        on is judged but not acted on."""
         probs = self.state_model.probabilities(depth, z_ee, *edges, a)
+        lc = self.cfg.get("locator") or {}
+        use = {STATE_NAMES.index(n) for n in lc.get("states") or ()}
+        found = self.locator.locations(depth, z_ee, *edges, a) if self.locator is not None and use else {}
         for side, p in probs.items():
             lat = a[side]
             state = int(np.argmax(p))
-            corner, path, where = locate(a, lat, state, self.cfg["corners"])
+            corner, path, where = self.target(a, lat, state, found.get(side) if state in use else None)
             geo = lat.state_name
             lat.state, lat.corner, lat.path = state, corner, path
             lat.actionable = not (state in (REAL_CORNER, FORWARD_VISIBLE) and corner is None) and \
                 not (state == FORWARD_HIDDEN and not path)
             lat.reason = (f"learned: {lat.state_name} (p {float(p[state]):.2f}; geometric: {geo})"
                           + (f"; {where}" if where else ""))
+
+    def target(self, a: dict, lat, state: int, found=None) -> tuple:
+        """(corner, path, note) to act on for lateral point lat judged `state`: found, the corner
+        locator's (peak pixel, P(present)) for it, when present enough and not an excluded corner;
+        else corners.locate's hem-following."""
+        corner, path, where = locate(a, lat, state, self.cfg["corners"])
+        if found is None or "geometry" not in a:     # (no geometry: no cloth in view)
+            return corner, path, where
+        px, present = found
+        if present < float(self.cfg["locator"]["min_presence"]):
+            return corner, path, where + f" (the corner locator sees no free corner: p {present:.2f})"
+        px = self.on_cloth(px, a["mask"])
+        bad = a["geometry"]["excluded"](px)
+        if bad:
+            return corner, path, where + f" (the corner locator's peak is at {bad})"
+        return px, None, f"the corner locator's peak (p {present:.2f})"
+
+    @staticmethod
+    def on_cloth(px, mask) -> tuple:
+        """px, or the silhouette pixel nearest to it when it lies off the cloth."""
+        c, r = int(px[0]), int(px[1])
+        H, W = mask.shape
+        if 0 <= r < H and 0 <= c < W and mask[r, c]:
+            return c, r
+        rr, cc = np.nonzero(mask)
+        k = int(np.argmin((rr - r) ** 2 + (cc - c) ** 2))
+        return int(cc[k]), int(rr[k])
 
     def _shake(self, obs, n_path: int, phase: str, analysis=None, lat=None, note: str = "") -> Decision:
         """Shake, or (recover: regrasp) hang the towel from the other corner when the last Shake

@@ -6,8 +6,10 @@ for only ~60 % of lateral points (scripts/lateral_accuracy.py), so the pattern i
 weak stage, not the edge classes. Here a small CNN reads it from a window around the lateral
 point whose channels are what the robot has: the depth band, the silhouette and the edge
 classes (physical / non-physical) from the edge classifier. The right point's window is mirrored
-so that one net judges both sides. corners.analyse still gives the geometry to act on (the corner
-to grasp, the edge to follow).
+so that one net judges both sides. corners.analyse still gives the geometry to act on (the edge to
+follow, the corner to grasp), unless the corner locator (CornerLocatorModel, a heat map on the
+same window) names the corner: corners.locate's hem-following aims within 4 cm of a visible
+forward fold's corner in under half of the training frames (scripts/grasp_aim.py).
 
 This module is numpy + OpenCV + onnxruntime only (the controller's side); training lives in
 unfolding.statetrain.
@@ -69,16 +71,54 @@ def lateral_input(depth, z_ee: float, mask, rows, cols, prob, point, side: str, 
     return np.ascontiguousarray(res.transpose(2, 0, 1))
 
 
-class CornerStateModel:
-    """Exported corner-state classifier (train.py model=corner_state writes <run>/model.onnx)."""
+def to_net(points, point, side: str, window: int, cfg: dict) -> np.ndarray:
+    """(k, 2) frame pixels (col, row) -> (k, 2) net pixels (x, y) of lateral_input's window
+    (mirrored for the right side, pixel centres kept)."""
+    p = np.asarray(points, float).reshape(-1, 2)
+    r0, c0 = window_bounds(point, side, window, float(cfg["lead"]))
+    j, i = p[:, 0] - c0, p[:, 1] - r0
+    if side == "right":
+        j = window - 1 - j
+    s = int(cfg["size"]) / window
+    return np.stack([(j + 0.5) * s - 0.5, (i + 0.5) * s - 0.5], 1)
+
+
+def to_frame(xy, point, side: str, window: int, cfg: dict) -> np.ndarray:
+    """Inverse of to_net: (k, 2) net pixels (x, y) -> (k, 2) frame pixels (col, row)."""
+    q = np.asarray(xy, float).reshape(-1, 2)
+    r0, c0 = window_bounds(point, side, window, float(cfg["lead"]))
+    s = int(cfg["size"]) / window
+    j, i = (q[:, 0] + 0.5) / s - 0.5, (q[:, 1] + 0.5) / s - 0.5
+    if side == "right":
+        j = window - 1 - j
+    return np.stack([j + c0, i + r0], 1)
+
+
+def heat_peak(heat: np.ndarray, size: int) -> np.ndarray:
+    """(x, y) in net pixels of a (h, h) heat map's peak: the arg-max cell refined by the
+    probability-weighted centre of its 3x3 neighbourhood."""
+    h = heat.shape[-1]
+    i, j = np.unravel_index(int(np.argmax(heat)), heat.shape)
+    i0, i1, j0, j1 = max(i - 1, 0), min(i + 2, h), max(j - 1, 0), min(j + 2, h)
+    w = heat[i0:i1, j0:j1]
+    yy, xx = np.mgrid[i0:i1, j0:j1]
+    cy, cx = float((w * yy).sum() / w.sum()), float((w * xx).sum() / w.sum())
+    stride = size / h
+    return np.array([(cx + 0.5) * stride - 0.5, (cy + 0.5) * stride - 0.5])
+
+
+class _LateralModel:
+    """An exported net on lateral_input windows (train.py model=corner_state | corner_locator)."""
+
+    kind = ""
 
     def __init__(self, path, threads: int | None = None):
         import onnxruntime as ort
 
         path = Path(path)
         if not path.exists():
-            raise FileNotFoundError(f"corner-state model {path} does not exist "
-                                    "(train one: python train.py model=corner_state)")
+            raise FileNotFoundError(f"{self.kind} model {path} does not exist "
+                                    f"(train one: python train.py model={self.kind})")
         so = ort.SessionOptions()
         if threads:
             so.intra_op_num_threads = int(threads)
@@ -87,15 +127,15 @@ class CornerStateModel:
         except Exception as e:  # onnxruntime raises its own exception types
             raise ValueError(f"{path} is not a loadable ONNX model: {e}") from None
         meta = self.sess.get_modelmeta().custom_metadata_map
-        if meta.get("kind") != "corner_state":
-            raise ValueError(f"{path} is a {meta.get('kind') or 'foreign'} model, not a corner_state model")
+        if meta.get("kind") != self.kind:
+            raise ValueError(f"{path} is a {meta.get('kind') or 'foreign'} model, not a {self.kind} model")
         if int(meta.get("input_format", -1)) != INPUT_FORMAT:
-            raise ValueError(f"{path} was exported for corner-state input format {meta.get('input_format')}, "
+            raise ValueError(f"{path} was exported for {self.kind} input format {meta.get('input_format')}, "
                              f"this code builds format {INPUT_FORMAT}: re-train or re-export it")
         self.cfg = json.loads(meta["input"])
 
-    def probabilities(self, depth, z_ee: float, rows, cols, prob, analysis: dict) -> dict:
-        """{side: (5,) class probabilities} for the lateral points of corners.analyse's output."""
+    def _run(self, depth, z_ee: float, rows, cols, prob, analysis: dict):
+        """(sides, windows, outputs) for the lateral points of corners.analyse's output."""
         xs, sides = [], []
         for s in ("left", "right"):
             px = analysis[s].pixel
@@ -104,6 +144,33 @@ class CornerStateModel:
             xs.append(lateral_input(depth, z_ee, analysis["mask"], rows, cols, prob, px, s, self.cfg))
             sides.append(s)
         if not xs:
-            return {}
-        p = self.sess.run(None, {"x": np.stack(xs)})[0]
-        return {s: p[k] for k, s in enumerate(sides)}
+            return [], 0, None
+        return sides, window_size(analysis["mask"], self.cfg), self.sess.run(None, {"x": np.stack(xs)})
+
+
+class CornerStateModel(_LateralModel):
+    """Exported corner-state classifier (train.py model=corner_state writes <run>/model.onnx)."""
+
+    kind = "corner_state"
+
+    def probabilities(self, depth, z_ee: float, rows, cols, prob, analysis: dict) -> dict:
+        """{side: (5,) class probabilities} for the lateral points of corners.analyse's output."""
+        sides, _, out = self._run(depth, z_ee, rows, cols, prob, analysis)
+        return {s: out[0][k] for k, s in enumerate(sides)}
+
+
+class CornerLocatorModel(_LateralModel):
+    """Exported corner locator (train.py model=corner_locator): where in the lateral point's window
+    a free corner of the cloth (one adjacent to the held corner) lies, and whether one is there."""
+
+    kind = "corner_locator"
+
+    def locations(self, depth, z_ee: float, rows, cols, prob, analysis: dict) -> dict:
+        """{side: ((col, row) frame pixel of the peak, P(a free corner in the window))}."""
+        sides, window, out = self._run(depth, z_ee, rows, cols, prob, analysis)
+        res = {}
+        for k, s in enumerate(sides):
+            xy = heat_peak(out[0][k], int(self.cfg["size"]))
+            px = to_frame(xy, analysis[s].pixel, s, window, self.cfg)[0]
+            res[s] = ((int(round(px[0])), int(round(px[1]))), float(out[1][k]))
+        return res

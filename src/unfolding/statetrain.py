@@ -28,15 +28,20 @@ log = logging.getLogger(__name__)
 N_STATES = len(STATE_NAMES)
 
 
-def build_samples(root, input_cfg: dict, max_configurations=None, progress: bool = True):
-    """(x (N, 4, S, S) float16, y (N,) int64, configuration (N,) int) from a dataset directory."""
+def build_samples(root, input_cfg: dict, max_configurations=None, progress: bool = True, corners: bool = False):
+    """(x (N, 4, S, S) float16, y (N,) int64, configuration (N,) int) from a dataset directory;
+    with corners, also (N, 2, 2) float32: the net pixels (x, y) of the two corners adjacent to
+    the held one (the free corners a grasp should take), NaN where hidden or outside the window."""
     from tqdm import tqdm
+
+    from .statenet import to_net, window_size
 
     ds = Dataset(root)
     n = len(ds) if max_configurations is None else min(len(ds), int(max_configurations))
-    xs, ys, cs = [], [], []
-    for i in tqdm(range(n), desc="corner-state samples", disable=not progress):
+    xs, ys, cs, ks = [], [], [], []
+    for i in tqdm(range(n), desc="lateral samples", disable=not progress):
         c = ds.configuration(i)
+        hc = int(c["held_corner"])
         for v in range(c["depth"].shape[0]):
             depth, z = c["depth"][v], float(c["z_ee"][v])
             mask = silhouette(depth, z, float(input_cfg["gamma"]), int(input_cfg["close_px"]))
@@ -50,14 +55,34 @@ def build_samples(root, input_cfg: dict, max_configurations=None, progress: bool
                 xs.append(lateral_input(depth, z, mask, rr, cc, prob, lat[side], side, input_cfg).astype(np.float16))
                 ys.append(int(c[f"{side}_state"][v]))
                 cs.append(i)
+                if corners:
+                    k = np.full((2, 2), np.nan, np.float32)
+                    if hc >= 0:
+                        adj = [(hc + 1) % 4, (hc + 3) % 4]
+                        xy = to_net(c["corner_pixels"][v][adj], lat[side], side, window_size(mask, input_cfg), input_cfg)
+                        size = int(input_cfg["size"])
+                        ok = np.asarray(c["corner_visible"][v][adj], bool) & (xy >= -0.5).all(1) & (xy < size - 0.5).all(1)
+                        k[ok] = xy[ok]
+                    ks.append(k)
     if not xs:
         raise ValueError(f"{root}: no frame with a cloth in view")
-    return np.stack(xs), np.asarray(ys, np.int64), np.asarray(cs)
+    out = (np.stack(xs), np.asarray(ys, np.int64), np.asarray(cs))
+    return (*out, np.stack(ks)) if corners else out
+
+
+def val_configurations(cfgs, seed: int, val_fraction: float) -> np.ndarray:
+    """The validation configurations among cfgs (as edgenet.frames.split_by_configuration)."""
+    cfgs = np.unique(cfgs)
+    rng = np.random.default_rng(int(seed))
+    n_val = min(len(cfgs) - 1, max(1, int(round(float(val_fraction) * len(cfgs)))))
+    return rng.choice(cfgs, n_val, replace=False)
 
 
 class CornerStateData(pl.LightningDataModule):
     """extra_dirs: more datasets of the training towel (other generation seeds); their
     configurations join the same split by configuration."""
+
+    corners = False   # CornerLocatorData: the targets are the free corners' net pixels
 
     def __init__(self, *, dataset_dir: str, input: dict, seed: int = 0, val_fraction: float = 0.2,
                  batch_size: int = 64, max_configurations=None, progress: bool = True, extra_dirs=()):
@@ -71,20 +96,24 @@ class CornerStateData(pl.LightningDataModule):
         if self.train_ds is not None:
             return
         k = self.kw
-        parts = [build_samples(d, k["input"], k["max_configurations"], k["progress"])
+        parts = [build_samples(d, k["input"], k["max_configurations"], k["progress"], self.corners)
                  for d in [k["dataset_dir"], *k["extra_dirs"]]]
         x = np.concatenate([p[0] for p in parts])
         y = np.concatenate([p[1] for p in parts])
         conf = np.concatenate([p[2] + 100_000 * j for j, p in enumerate(parts)])   # distinct per dataset
+        if self.corners:    # the locator's target: corner coordinates instead of the state
+            y = np.concatenate([p[3] for p in parts])
         cfgs = np.unique(conf)
         if len(cfgs) < 2:
             raise ValueError(f"need at least 2 configurations to split train/val, got {len(cfgs)}")
-        rng = np.random.default_rng(k["seed"])     # as edgenet.frames.split_by_configuration
-        n_val = min(len(cfgs) - 1, max(1, int(round(k["val_fraction"] * len(cfgs)))))
-        val = np.isin(conf, rng.choice(cfgs, n_val, replace=False))
-        self.counts = np.bincount(y[~val], minlength=N_STATES)
-        log.info("corner-state samples: train %d / val %d; train class counts %s", (~val).sum(), val.sum(),
-                 dict(zip(STATE_NAMES, self.counts.tolist())))
+        val = np.isin(conf, val_configurations(cfgs, k["seed"], k["val_fraction"]))
+        if self.corners:
+            log.info("corner-locator samples: train %d / val %d; with a free corner in the window: %d / %d",
+                     (~val).sum(), val.sum(), _present(y[~val]).sum(), _present(y[val]).sum())
+        else:
+            self.counts = np.bincount(y[~val], minlength=N_STATES)
+            log.info("corner-state samples: train %d / val %d; train class counts %s", (~val).sum(), val.sum(),
+                     dict(zip(STATE_NAMES, self.counts.tolist())))
         t = lambda a: torch.from_numpy(np.ascontiguousarray(a))
         self.train_ds = TensorDataset(t(x[~val]), t(y[~val]))
         self.val_ds = TensorDataset(t(x[val]), t(y[val]))
@@ -95,6 +124,18 @@ class CornerStateData(pl.LightningDataModule):
 
     def val_dataloader(self):
         return DataLoader(self.val_ds, batch_size=256)
+
+
+def _present(k) -> np.ndarray:
+    """(N,) bool: a free corner lies in the window (k: (N, 2, 2) net pixels, NaN where none)."""
+    k = k.numpy() if isinstance(k, torch.Tensor) else np.asarray(k)
+    return np.isfinite(k[..., 0]).any(1)
+
+
+class CornerLocatorData(CornerStateData):
+    """Samples for model=corner_locator: the same windows, targets (N, 2, 2) free-corner pixels."""
+
+    corners = True
 
 
 def build_net(*, widths=(32, 64, 128, 128), hidden: int = 128, size: int = 80, dropout: float = 0.3) -> nn.Module:
@@ -130,6 +171,8 @@ class CornerStateModule(pl.LightningModule):
         return self.net(x)
 
     def _augment(self, x):
+        """Edge classes swapped at random (an edge classifier's mistakes), the window shifted:
+        (x, (dy, dx)), the shift in net pixels."""
         a = self.hparams.augment
         x = x.float()
         p = float(a["flip_edges"])
@@ -138,15 +181,15 @@ class CornerStateModule(pl.LightningModule):
             ph, nph = x[:, 2].clone(), x[:, 3].clone()
             x[:, 2] = torch.where(flip, nph, ph)
             x[:, 3] = torch.where(flip, ph, nph)
-        s = int(a["shift_px"])
+        s, dy, dx = int(a["shift_px"]), 0, 0
         if s > 0:
             dy, dx = (int(v) for v in torch.randint(-s, s + 1, (2,)))
             x = torch.roll(x, (dy, dx), dims=(2, 3))
-        return x
+        return x, (dy, dx)
 
     def training_step(self, batch, _):
         x, y = batch
-        logits = self.net(self._augment(x))
+        logits = self.net(self._augment(x)[0])
         loss = nn.functional.cross_entropy(logits, y, weight=self.class_weight)
         self.log("train/loss", loss, prog_bar=True)
         self.log("train/acc", (logits.argmax(1) == y).float().mean())
@@ -164,14 +207,119 @@ class CornerStateModule(pl.LightningModule):
         return torch.optim.AdamW(self.parameters(), **o)
 
 
-def load_checkpoint(path) -> CornerStateModule:
+class LocatorNet(nn.Module):
+    """Encoder-decoder on the lateral window: a heat map (logits) at half the input's resolution
+    of where a free corner lies, and a logit that one lies in the window at all."""
+
+    def __init__(self, *, widths=(32, 64, 128, 128), hidden: int = 128, size: int = 80, dropout: float = 0.3):
+        super().__init__()
+        if len(widths) < 2 or size % 2 ** (len(widths) - 1):
+            raise ValueError(f"corner_locator: input.size ({size}) must be divisible by 2**(len(widths) - 1) "
+                             f"with at least 2 widths, got widths {list(widths)}")
+        block = lambda i, o: nn.Sequential(nn.Conv2d(i, o, 3, padding=1), nn.BatchNorm2d(o), nn.ReLU(inplace=True))
+        c = len(("depth", "silhouette", "physical", "non_physical"))
+        self.down = nn.ModuleList()
+        for w in widths:
+            self.down.append(block(c, w))
+            c = w
+        # up to level 1 (half resolution): each step doubles and joins the encoder's level
+        self.up = nn.ModuleList(block(widths[k + 1] + widths[k], widths[k]) for k in range(len(widths) - 2, 0, -1))
+        self.head = nn.Conv2d(widths[1], 1, 1)
+        self.presence = nn.Sequential(nn.AdaptiveAvgPool2d(1), nn.Flatten(), nn.Linear(widths[-1], hidden),
+                                      nn.ReLU(inplace=True), nn.Dropout(dropout), nn.Linear(hidden, 1))
+
+    def forward(self, x):
+        feats = []
+        for k, f in enumerate(self.down):
+            x = f(x if k == 0 else nn.functional.max_pool2d(x, 2))
+            feats.append(x)
+        y = x
+        for k, f in zip(range(len(feats) - 2, 0, -1), self.up):
+            y = f(torch.cat([nn.functional.interpolate(y, scale_factor=2.0, mode="nearest"), feats[k]], 1))
+        return self.head(y)[:, 0], self.presence(x)[:, 0]
+
+
+class CornerLocatorModule(CornerStateModule):
+    """Loss: cross-entropy of the heat map's spatial softmax against Gaussians of sigma_px at the
+    window's free corners (both, where both show: either is a corner adjacent to the held one),
+    plus presence_weight x the presence BCE. val/acc: a window judged right (no corner and none
+    predicted, or the peak within tol_px of a free corner)."""
+
+    kind = "corner_locator"
+
+    def __init__(self, *, net: dict, input: dict, optimizer: dict, augment: dict, class_weight_power: float = 0.5,
+                 loss: dict | None = None):
+        pl.LightningModule.__init__(self)
+        self.save_hyperparameters(dict(net=net, input=input, optimizer=optimizer, augment=augment,
+                                       class_weight_power=class_weight_power, loss=loss))
+        n = dict(net)
+        n.pop("name", None)
+        self.net = LocatorNet(size=int(input["size"]), **n)
+        self.loss_cfg = dict(loss or {"sigma_px": 2.0, "presence_weight": 1.0, "tol_px": 4.0, "min_presence": 0.5})
+
+    def on_fit_start(self):
+        pass
+
+    def _target(self, k, h: int, shift=(0, 0)):
+        """(N, h*h) target distribution and (N,) presence from (N, 2, 2) corner net pixels."""
+        size = int(self.hparams.input["size"])
+        stride = size / h
+        k = k.float().clone()
+        k[..., 0] += shift[1]
+        k[..., 1] += shift[0]
+        inside = torch.isfinite(k[..., 0]) & (k >= -0.5).all(-1) & (k < size - 0.5).all(-1)
+        c = (k + 0.5) / stride - 0.5                                   # heat-map cells
+        g = torch.arange(h, dtype=torch.float32, device=k.device)
+        sig = float(self.loss_cfg["sigma_px"]) / stride
+        d2 = ((g[None, None, None, :] - c[..., 0, None, None]) ** 2 + (g[None, None, :, None] - c[..., 1, None, None]) ** 2)
+        w = torch.where(inside[..., None, None], torch.exp(-0.5 * torch.nan_to_num(d2, nan=0.0) / sig ** 2), 0.0).sum(1)
+        present = inside.any(1)
+        return w.flatten(1) / w.flatten(1).sum(1, keepdim=True).clamp(min=1e-12), present
+
+    def _loss(self, heat, pres, t, present):
+        logp = torch.log_softmax(heat.flatten(1), 1)
+        ce = -(t * logp).sum(1)
+        ce = ce[present].mean() if present.any() else heat.sum() * 0
+        bce = nn.functional.binary_cross_entropy_with_logits(pres, present.float())
+        return ce + float(self.loss_cfg["presence_weight"]) * bce
+
+    def training_step(self, batch, _):
+        x, k = batch
+        x, shift = self._augment(x)
+        heat, pres = self.net(x)
+        t, present = self._target(k, heat.shape[-1], shift)
+        loss = self._loss(heat, pres, t, present)
+        self.log("train/loss", loss, prog_bar=True)
+        return loss
+
+    def validation_step(self, batch, _):
+        x, k = batch
+        heat, pres = self.net(x.float())
+        t, present = self._target(k, heat.shape[-1])
+        self.log("val/loss", self._loss(heat, pres, t, present), prog_bar=True)
+        from .statenet import heat_peak
+
+        size, ok = int(self.hparams.input["size"]), []
+        said = (torch.sigmoid(pres) >= float(self.loss_cfg["min_presence"])).cpu().numpy()
+        prob = torch.softmax(heat.flatten(1), 1).view_as(heat).cpu().numpy()
+        kk = k.cpu().numpy()
+        for i in range(len(x)):
+            if not present[i]:
+                ok.append(not said[i])
+                continue
+            d = np.hypot(*(kk[i] - heat_peak(prob[i], size)).T)
+            ok.append(bool(said[i]) and bool(np.nanmin(d) <= float(self.loss_cfg["tol_px"])))
+        self.log("val/acc", float(np.mean(ok)), prog_bar=True, batch_size=len(x))
+
+
+def load_checkpoint(path, kind: str = "corner_state") -> CornerStateModule:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint {path} does not exist")
     ck = torch.load(path, map_location="cpu", weights_only=True)
-    if not isinstance(ck, dict) or ck.get("hyper_parameters", {}).get("net", {}).get("name") != "corner_state":
-        raise ValueError(f"{path} is not a corner_state checkpoint")
-    m = CornerStateModule(**ck["hyper_parameters"])
+    if not isinstance(ck, dict) or ck.get("hyper_parameters", {}).get("net", {}).get("name") != kind:
+        raise ValueError(f"{path} is not a {kind} checkpoint")
+    m = {"corner_state": CornerStateModule, "corner_locator": CornerLocatorModule}[kind](**ck["hyper_parameters"])
     m.load_state_dict(ck["state_dict"])
     return m.eval()
 
@@ -185,19 +333,34 @@ class _Prob(nn.Module):
         return torch.softmax(self.net(x), 1)
 
 
+class _Heat(nn.Module):
+    def __init__(self, net):
+        super().__init__()
+        self.net = net
+
+    def forward(self, x):
+        heat, pres = self.net(x)
+        return torch.softmax(heat.flatten(1), 1).view_as(heat), torch.sigmoid(pres)
+
+
 def export(module: CornerStateModule, path, opset: int = 17) -> Path:
-    """ONNX with softmax output and the input recipe in its metadata, written atomically."""
+    """ONNX with probability outputs and the input recipe in its metadata, written atomically."""
     from edgenet.export import write_onnx
 
     size = int(module.hparams.input["size"])
-    meta = {"kind": "corner_state", "input_format": str(INPUT_FORMAT),
-            "input": json.dumps(dict(module.hparams.input)), "states": json.dumps(STATE_NAMES)}
+    meta = {"kind": module.kind, "input_format": str(INPUT_FORMAT), "input": json.dumps(dict(module.hparams.input))}
+    if module.kind == "corner_locator":
+        return write_onnx(_Heat(module.net.eval()), torch.zeros(2, 4, size, size), path, "x",
+                          {"x": {0: "n"}, "heat": {0: "n"}, "present": {0: "n"}}, meta, opset,
+                          output_names=["heat", "present"])
+    meta["states"] = json.dumps(STATE_NAMES)
     return write_onnx(_Prob(module.net.eval()), torch.zeros(2, 4, size, size), path, "x",
                       {"x": {0: "n"}, "prob": {0: "n"}}, meta, opset)
 
 
 def run(cfg) -> float | None:
-    """train.py's recipe for model=corner_state (Lightning; same checkpoints, logs and export)."""
+    """train.py's recipe for model=corner_state and model=corner_locator (Lightning; same
+    checkpoints, logs and export as the edge classifiers)."""
     import hydra
     from omegaconf import OmegaConf
 
@@ -221,5 +384,5 @@ def run(cfg) -> float | None:
             if cb.best_model_score is not None:
                 metric = cb.best_model_score
             if cfg.export_onnx and not cfg.trainer.get("fast_dev_run"):
-                log.info("exported %s", export(load_checkpoint(cb.best_model_path), out / "model.onnx"))
+                log.info("exported %s", export(load_checkpoint(cb.best_model_path, model.kind), out / "model.onnx"))
     return None if metric is None else float(metric)
