@@ -416,3 +416,14 @@ def test_grasp_aim_judges_every_real_or_visible_corner_once(tiny_dataset):
     assert {k: len(v) for k, v in got.items()} == want and sum(want.values()) > 0
     for v in got.values():
         assert all(x is None or (np.isfinite(x[0]) and x[0] >= 0 and x[1] >= 0) for x in v)
+
+    class _AtLateral:       # a corner locator whose peak is the lateral point itself
+        def locations(self, depth, z_ee, rows, cols, prob, analysis):
+            return {s: (analysis[s].pixel, 0.9) for s in ("left", "right") if analysis[s].pixel[0] >= 0}
+
+    with_loc = grasp_aim.aims(str(tiny_dataset), cfg, locator=_AtLateral())
+    assert {k: len(v) for k, v in with_loc.items()} == want
+    # it names a target wherever the lateral point is not an excluded corner, so never fewer
+    assert sum(x is None for x in with_loc["forward_visible"]) <= sum(x is None for x in got["forward_visible"])
+    cfg["policy"]["locator"]["states"] = []
+    assert grasp_aim.aims(str(tiny_dataset), cfg, locator=_AtLateral()) == got   # asked for no state: unused
