@@ -44,9 +44,9 @@ def aims(root: str, cfg: dict, every: int = 1, configs=None, locator=None) -> di
             rr, cc = np.nonzero(lab)
             K, T = c["intrinsics"][v].astype(float), c["extrinsics"][v].astype(float)
             hp = project(c["gripper_poses"][v][None, 0, :3].astype(float), K, T)[0][0]
-            an = analyse(depth, z, gamma, rr, cc, (lab[rr, cc] == PHYSICAL).astype(np.float32), ccfg, held_px=hp)
-            found = locator.locations(depth, z, rr, cc, (lab[rr, cc] == PHYSICAL).astype(np.float32), an) \
-                if locator is not None else {}
+            prob = (lab[rr, cc] == PHYSICAL).astype(np.float32)
+            an = analyse(depth, z, gamma, rr, cc, prob, ccfg, held_px=hp)
+            found = locator.locations(depth, z, rr, cc, prob, an) if locator is not None else {}
             free = [k for k in range(4) if k != held and c["corner_visible"][v][k]]
             for s in ("left", "right"):
                 st = int(c[f"{s}_state"][v])
@@ -85,14 +85,15 @@ def main(argv=None) -> int:
         from unfolding.statenet import CornerLocatorModel
 
         locator = CornerLocatorModel(a.locator)
-    split = OmegaConf.to_container(compose("train", ["model=corner_locator"]).datamodule, resolve=True)
+    if a.val_only:
+        from unfolding.statetrain import val_configurations
+
+        split = OmegaConf.to_container(compose("train", ["model=corner_locator"]).datamodule, resolve=True)
     print(f"{'dataset':>22} {'true state':>16} {'n':>4} {'no target':>9} {'median px':>9} {'median m':>8} "
           f"{'within tol':>10}")
     for root in a.datasets:
         configs = None
         if a.val_only:
-            from unfolding.statetrain import val_configurations
-
             configs = sorted(int(i) for i in val_configurations(np.arange(len(Dataset(root))), int(split["seed"]),
                                                                  float(split["val_fraction"])))
         for st, v in aims(root, cfg, a.every, configs, locator).items():

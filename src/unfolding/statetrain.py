@@ -22,7 +22,7 @@ from clothsim.dataset import Dataset
 from clothsim.states import STATE_NAMES
 
 from .corners import PHYSICAL, lateral_pixels, outline, silhouette
-from .statenet import INPUT_FORMAT, lateral_input
+from .statenet import INPUT_FORMAT, heat_peak, lateral_input, to_net, window_size
 
 log = logging.getLogger(__name__)
 N_STATES = len(STATE_NAMES)
@@ -33,8 +33,6 @@ def build_samples(root, input_cfg: dict, max_configurations=None, progress: bool
     with corners, also (N, 2, 2) float32: the net pixels (x, y) of the two corners adjacent to
     the held one (the free corners a grasp should take), NaN where hidden or outside the window."""
     from tqdm import tqdm
-
-    from .statenet import to_net, window_size
 
     ds = Dataset(root)
     n = len(ds) if max_configurations is None else min(len(ds), int(max_configurations))
@@ -126,9 +124,8 @@ class CornerStateData(pl.LightningDataModule):
         return DataLoader(self.val_ds, batch_size=256)
 
 
-def _present(k) -> np.ndarray:
+def _present(k: np.ndarray) -> np.ndarray:
     """(N,) bool: a free corner lies in the window (k: (N, 2, 2) net pixels, NaN where none)."""
-    k = k.numpy() if isinstance(k, torch.Tensor) else np.asarray(k)
     return np.isfinite(k[..., 0]).any(1)
 
 
@@ -247,18 +244,18 @@ class CornerLocatorModule(CornerStateModule):
 
     kind = "corner_locator"
 
-    def __init__(self, *, net: dict, input: dict, optimizer: dict, augment: dict, class_weight_power: float = 0.5,
-                 loss: dict | None = None):
+    def __init__(self, *, net: dict, input: dict, optimizer: dict, augment: dict, loss: dict,
+                 class_weight_power: float = 0.5):
         pl.LightningModule.__init__(self)
         self.save_hyperparameters(dict(net=net, input=input, optimizer=optimizer, augment=augment,
                                        class_weight_power=class_weight_power, loss=loss))
         n = dict(net)
         n.pop("name", None)
         self.net = LocatorNet(size=int(input["size"]), **n)
-        self.loss_cfg = dict(loss or {"sigma_px": 2.0, "presence_weight": 1.0, "tol_px": 4.0, "min_presence": 0.5})
+        self.loss_cfg = dict(loss)    # configs/model/corner_locator.yaml
 
     def on_fit_start(self):
-        pass
+        pass    # no class weights: the loss is not a classification over states
 
     def _target(self, k, h: int, shift=(0, 0)):
         """(N, h*h) target distribution and (N,) presence from (N, 2, 2) corner net pixels."""
@@ -297,8 +294,6 @@ class CornerLocatorModule(CornerStateModule):
         heat, pres = self.net(x.float())
         t, present = self._target(k, heat.shape[-1])
         self.log("val/loss", self._loss(heat, pres, t, present), prog_bar=True)
-        from .statenet import heat_peak
-
         size, ok = int(self.hparams.input["size"]), []
         said = (torch.sigmoid(pres) >= float(self.loss_cfg["min_presence"])).cpu().numpy()
         prob = torch.softmax(heat.flatten(1), 1).view_as(heat).cpu().numpy()
