@@ -227,3 +227,27 @@ def test_locator_trains_exports_and_finds_corners_in_the_frame(tiny_dataset, tmp
         CornerStateModel(onnx_path)
     with pytest.raises(FileNotFoundError, match="corner_locator"):
         CornerLocatorModel(tmp_path / "none.onnx")
+
+
+def test_relief_augmentation_scales_only_the_depth_channel():
+    import torch
+    from clothsim.configs import compose
+    from omegaconf import OmegaConf
+
+    from unfolding.statetrain import CornerStateModule
+    cfg = OmegaConf.to_container(compose("train", ["model=corner_state"]).model, resolve=True)
+    assert cfg["augment"]["relief"] == [0.6, 1.25]               # the default
+    aug = dict(cfg["augment"], flip_edges=0.0, shift_px=0, relief=[0.5, 0.8])
+    m = CornerStateModule(net=cfg["net"], input=cfg["input"], optimizer=cfg["optimizer"], augment=aug)
+    torch.manual_seed(0)
+    x = torch.rand(16, 4, 80, 80) * 2 - 1
+    x[:, 1:] = (x[:, 1:] > 0).float()
+    y, shift = m._augment(x.clone())
+    assert shift == (0, 0)
+    assert torch.equal(y[:, 1:], x[:, 1:])                      # silhouette and edges untouched
+    ratio = (y[:, 0] / x[:, 0]).flatten(1)                       # one factor per window
+    assert torch.allclose(ratio.min(1).values, ratio.max(1).values, atol=1e-5)
+    f = ratio[:, 0]
+    assert (f >= 0.5 - 1e-6).all() and (f <= 0.8 + 1e-6).all() and f.std() > 0
+    m.hparams.augment["relief"] = None                           # off: the depth is as given
+    assert torch.equal(m._augment(x.clone())[0], x)

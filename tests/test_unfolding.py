@@ -548,3 +548,45 @@ def test_grasp_outcomes_follow_the_free_hand_through_a_regrasp(tmp_path):
     rows = {ln.split()[2]: ln.split()[3:7] for ln in r.stdout.splitlines()[1:]}
     assert rows["real_corner"] == ["2", "1", "1", "0"]
     assert rows["forward_visible"] == ["2", "1", "0", "1"]
+
+
+def _spread_obs(rows: int):
+    """A synthetic spread towel: a rectangle of `rows` rows at 1 m below two gripper pixels."""
+    from clothsim.camera import project
+
+    T = look_at([0, -1.0, 1.0], [0, 0, 1.0])
+    K = np.array([[365.5, 0, 256], [0, 365.5, 212], [0, 0, 1]], float)
+    poses = np.zeros((2, 7), np.float32)
+    poses[:, 3] = 1
+    poses[0, :3], poses[1, :3] = [-0.15, 0, 1.1], [0.15, 0, 1.1]
+    (u0, v0), (u1, v1) = project(poses[:, :3].astype(float), K, T)[0]
+    depth = np.zeros((424, 512), np.float32)
+    r0 = int(np.ceil(max(v0, v1))) + 4
+    depth[r0:r0 + rows, int(u0):int(u1) + 1] = 1.0
+    return {"depth": depth, "intrinsics": K.astype(np.float32), "extrinsics": T.astype(np.float32),
+            "gripper_poses": poses, "grippers_closed": np.array([1, 1], np.int8)}
+
+
+@pytest.mark.parametrize("max_pulls", [0, 1, 3])
+def test_tension_pulls_outward_while_the_spread_cloth_still_grows(eval_cfg, max_pulls):
+    """After Unfold the free hand pulls outward by tension.step while the silhouette's area
+    below the hands grew by at least min_gain on the last pull, at most max_pulls times; then the
+    same frame goes to the after-Unfold check."""
+    pc = eval_cfg["policy"]
+    pc["tension"].update(step=0.02, min_gain=0.01, max_pulls=max_pulls)
+    pol = FoldingPolicy(pc, 0.35)
+    pol.phase = "unfold"
+    d = pol.act(_spread_obs(100), None)
+    assert d.name == "unfold" and pol.phase == "tension"
+    names = []
+    for rows in (100, 110, 111, 130):        # grows 10 %, then 0.9 % (< min_gain): taut
+        obs = _spread_obs(rows)
+        d = pol.act(obs, None)
+        names.append(d.phase)
+        if d.phase != "tension":
+            break
+        target = d.action["path"][-1]
+        np.testing.assert_allclose(target, obs["gripper_poses"][1][:3] + [0.02, 0, 0], atol=1e-6)  # outward
+        assert d.action["arm"] == 1 and d.name == "move"
+    assert names == {0: ["verify"], 1: ["tension", "verify"], 3: ["tension", "tension", "verify"]}[max_pulls]
+    assert d.checks is not None and "fill" in d.checks      # the check ran on the frame that stopped it

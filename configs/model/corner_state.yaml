@@ -24,4 +24,6 @@ model:
   augment:
     flip_edges: 0.05       # fraction of edge pixels whose class is swapped (edge-classifier errors)
     shift_px: 3            # random shift of the window, in net pixels
+    relief: [0.6, 1.25]    # depth channel scaled per window, log-uniform in this range (null = off):
+                           # the edge models' datamodule.scale / relief recipe (make train-scale-*)
   class_weight_power: 0.5  # class weights = (1 / frequency) ** this

@@ -12,6 +12,9 @@ initial position holds a corner in it), arm 1 is the free hand.
               unknown: Shake
   spread   -> Move the free hand level with the presenting one, across the camera's view, then
               Unfold (pull the two held points apart)
+  tension  -> (this project's addition) pull the free hand outward in small steps while the cloth's
+              silhouette below the hands still grows from one step to the next (the robot pulls
+              the towel taut: a bulging or slack cloth covers less than its flat area)
   verify   -> the spread cloth's silhouette fills its rotated box, no flap hangs outward past a
               hand (and, with verify.min_physical > 0, its outline is hem): done. Otherwise
               release the free hand, shake, and start again (seed 003), trying the other lateral
@@ -68,6 +71,13 @@ def _action(name: str, arm: int, n_path: int, target=None, path=None, angle: flo
     return a
 
 
+def metric_area(depth: np.ndarray, K: np.ndarray, mask: np.ndarray) -> float:
+    """m^2 that the mask's pixels cover on a plane facing the camera at each pixel's depth."""
+    d = np.asarray(depth, float)[mask]
+    K = np.asarray(K, float)
+    return float((d * d).sum() / (K[0, 0] * K[1, 1]))
+
+
 def resample(points: np.ndarray, n: int) -> np.ndarray:
     """n points evenly spaced by arc length along a polyline."""
     p = np.asarray(points, float)
@@ -98,6 +108,8 @@ class FoldingPolicy:
         self.misses = 0          # consecutive grasps that found no cloth
         self.shakes = 0          # Shakes since the last grasp or regrasp
         self.rejects = 0         # spreads the after-Unfold check rejected since the last regrasp
+        self.pulls = 0           # tension pulls since the last Unfold
+        self.last_area = None    # m^2: the silhouette's area below the hands before the last pull
         self.holder, self.free = HOLDER, FREE
         self.present = None      # the presenting hand's position (where a regrasp puts the new holder)
 
@@ -142,7 +154,7 @@ class FoldingPolicy:
         if self.phase.startswith("regrasp"):
             return self._regrasp(obs, closed, n_path)
         z_ee = z_ee_from(obs["extrinsics"], obs["gripper_poses"][H])
-        if self.phase in ("spread", "unfold", "verify") and not closed[F]:
+        if self.phase in ("spread", "unfold", "tension", "verify") and not closed[F]:
             self.phase = "retreat"          # the free hand lost the cloth
         if self.phase == "grasp_check":
             self.phase = "spread" if closed[F] else "analyse"
@@ -164,8 +176,14 @@ class FoldingPolicy:
             return Decision(_action("move", F, n_path, path=np.repeat(target[None], n_path, 0)), "move", "spread",
                             note="free hand level with the presenting hand")
         if self.phase == "unfold":
-            self.phase = "verify"
+            self.phase = "tension"
+            self.pulls, self.last_area = 0, None
             return Decision(_action("unfold", F, n_path), "unfold", "unfold")
+        if self.phase == "tension":
+            d = self._tension(obs, z_ee, n_path)
+            if d is not None:
+                return d
+            self.phase = "verify"
         if self.phase == "verify":
             ok, why, checks = self.verify(obs, edges, z_ee)
             if ok:
@@ -367,26 +385,53 @@ class FoldingPolicy:
         return project(obs["gripper_poses"][:, :3].astype(float), obs["intrinsics"].astype(float),
                        obs["extrinsics"].astype(float))[0]
 
-    def verify(self, obs, edges, z_ee) -> tuple[bool, str, dict]:
-        """From the frame: is the cloth spread between the two hands? Its silhouette must fill its
-        minimum-area rectangle, no flap may hang outward past a hand, and (min_physical > 0) its
-        outline must be mostly hem (physical edge pixels; skipped when edges is None).
-        Returns (done, why, the measured values)."""
-        v = self.cfg["verify"]
+    def below_hands(self, obs, z_ee):
+        """The cloth's silhouette below the line through the two held points' pixels (the
+        grippers' bodies stand above them), and the grippers' pixel columns and rows; the mask is
+        None where too little cloth is in view."""
         mask = silhouette(obs["depth"], z_ee, self.gamma, int(self.cfg["corners"]["close_px"]))
-        if mask.sum() < self.cfg["corners"]["min_cloth_px"]:
-            return False, "no cloth in view", {}
-        # the grippers' bodies stand above the held points: keep only what lies below the line
-        # through the two held points' pixels
         gu, gv = self._gripper_pixels(obs).T
+        if mask.sum() < self.cfg["corners"]["min_cloth_px"]:
+            return None, gu, gv
         H, W = mask.shape
         cc = np.arange(W)
         if abs(gu[1] - gu[0]) > 1:
             line = gv[0] + (cc - gu[0]) * (gv[1] - gv[0]) / (gu[1] - gu[0])
         else:
             line = np.full(W, gv.max())
-        mask = mask & (np.arange(H)[:, None] >= line[None, :] + float(v["gripper_margin_px"]))
-        if mask.sum() < self.cfg["corners"]["min_cloth_px"]:
+        mask = mask & (np.arange(H)[:, None] >= line[None, :] + float(self.cfg["verify"]["gripper_margin_px"]))
+        return (mask if mask.sum() >= self.cfg["corners"]["min_cloth_px"] else None), gu, gv
+
+    def _tension(self, obs, z_ee: float, n_path: int) -> Decision | None:
+        """One more outward pull of the free hand, or None when the towel is taut: the last pull
+        grew the silhouette's metric area below the hands by less than tension.min_gain, or
+        tension.max_pulls were made (0 = off)."""
+        t = self.cfg["tension"]
+        if int(t["max_pulls"]) <= 0:
+            return None
+        mask, _, _ = self.below_hands(obs, z_ee)
+        if mask is None:
+            return None
+        area = metric_area(obs["depth"], obs["intrinsics"], mask)
+        grew = self.last_area is None or area >= self.last_area * (1 + float(t["min_gain"]))
+        if not grew or self.pulls >= int(t["max_pulls"]):
+            return None
+        note = ("pull taut" if self.last_area is None else
+                f"pull taut: the last pull grew the area {100 * (area / self.last_area - 1):.1f} %")
+        self.pulls, self.last_area = self.pulls + 1, area
+        _, f, across = self._across(obs)
+        target = f + across * float(t["step"])
+        return Decision(_action("move", self.free, n_path, path=np.repeat(target[None], n_path, 0)), "move", "tension",
+                        note=note)
+
+    def verify(self, obs, edges, z_ee) -> tuple[bool, str, dict]:
+        """From the frame: is the cloth spread between the two hands? Its silhouette must fill its
+        minimum-area rectangle, no flap may hang outward past a hand, and (min_physical > 0) its
+        outline must be mostly hem (physical edge pixels; skipped when edges is None).
+        Returns (done, why, the measured values)."""
+        v = self.cfg["verify"]
+        mask, gu, gv = self.below_hands(obs, z_ee)
+        if mask is None:
             return False, "no cloth below the grippers", {}
         contour = outline(mask)
         fill = float(mask.sum() / max(cv2.contourArea(cv2.boxPoints(cv2.minAreaRect(contour.astype(np.float32)))), 1.0))

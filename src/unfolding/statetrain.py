@@ -168,8 +168,8 @@ class CornerStateModule(pl.LightningModule):
         return self.net(x)
 
     def _augment(self, x):
-        """Edge classes swapped at random (an edge classifier's mistakes), the window shifted:
-        (x, (dy, dx)), the shift in net pixels."""
+        """Edge classes swapped at random (an edge classifier's mistakes), the depth relief scaled,
+        the window shifted: (x, (dy, dx)), the shift in net pixels."""
         a = self.hparams.augment
         x = x.float()
         p = float(a["flip_edges"])
@@ -178,6 +178,11 @@ class CornerStateModule(pl.LightningModule):
             ph, nph = x[:, 2].clone(), x[:, 3].clone()
             x[:, 2] = torch.where(flip, nph, ph)
             x[:, 3] = torch.where(flip, ph, nph)
+        rel = a.get("relief")
+        if rel:     # the depth relief scaled per window, log-uniform in [lo, hi]: smaller or larger
+            lo, hi = (float(v) for v in rel)     # cloths hang with proportionally less or more relief
+            f = torch.exp(torch.empty(len(x), device=x.device).uniform_(np.log(lo), np.log(hi)))
+            x[:, 0] = (x[:, 0] * f[:, None, None]).clamp(-1, 1)
         s, dy, dx = int(a["shift_px"]), 0, 0
         if s > 0:
             dy, dx = (int(v) for v in torch.randint(-s, s + 1, (2,)))
