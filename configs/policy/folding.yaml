@@ -55,9 +55,10 @@ tension:                 # after Unfold (this project's addition): pull the free
   step: 0.02             # m: each pull
   min_gain: 0.01         # stop once a pull grew the silhouette's metric area by less than this
   max_pulls: 2           # pulls per Unfold at most (0 = off: verify right after Unfold). Chosen on
-                         # exact adjacent-corner spreads of training-towel seeds 300000-300005
-                         # (scripts/tension_pull.py): coverage after Unfold 0.915-0.975, after 4 cm
-                         # of pull 0.999-1.007; 2 x 2 cm adds at most two actions per spread
+                         # scripted exact spreads of training-towel seeds 300000-300007
+                         # (scripts/tension_pull.py): of the 6 with adjacent corners, coverage after
+                         # Unfold 0.83-1.01 (4 below 0.98), where this rule stops 0.83-1.01 (those 4:
+                         # 0.999-1.007); more pulls add < 0.01. At most two actions per spread
 retreat:                 # after a release or a missed grasp the open free hand leaves the view
   side: 0.5              # m sideways (across the camera's view) from the presenting hand
   up: 0.4                # m above it
