@@ -6,7 +6,7 @@ initial-position procedure), moves level with the presenting hand as the policy'
 Unfolds; then it pulls outward in --step increments. After each pull it prints the ground-truth
 coverage and the frame's silhouette area below the hands (what policy.tension measures), both over
 the cloth's flat area, and what the configured tension rule would end on:
-    python scripts/tension_pull.py --cloth train --seeds 300000-300005 [--pulls 6] [--step 0.01]
+    python scripts/tension_pull.py --cloth train --seeds 300000-300007 [--pulls 6] [--step 0.01]
 """
 import argparse
 
@@ -17,7 +17,7 @@ from omegaconf import OmegaConf
 from clothsim.configs import compose
 from clothsim.env import TowelEnv
 from edgenet.pipeline import z_ee_from
-from unfolding.policy import FoldingPolicy, metric_area
+from unfolding.policy import FoldingPolicy, keep_pulling, metric_area
 
 
 def seeds(text: str) -> list[int]:
@@ -31,7 +31,7 @@ def seeds(text: str) -> list[int]:
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cloth", default="train")
-    ap.add_argument("--seeds", default="300000-300005", help="e.g. 300000-300005 or 1,5,7")
+    ap.add_argument("--seeds", default="300000-300007", help="e.g. 300000-300007 or 1,5,7")
     ap.add_argument("--pulls", type=int, default=6, help="pulls after Unfold")
     ap.add_argument("--step", type=float, default=0.01, help="m per pull")
     a = ap.parse_args()
@@ -72,9 +72,7 @@ def main():
         out = env.outcome()
         # the rule on every ratio-th column (its step), as policy._tension runs it
         k, pulls, last = 0, 0, None
-        while k + ratio < len(area) and pulls < int(t["max_pulls"]):
-            if last is not None and area[k] < last * (1 + float(t["min_gain"])):
-                break
+        while k + ratio < len(area) and keep_pulling(area[k], last, pulls, t):
             last, pulls, k = area[k], pulls + 1, k + ratio
         cells = [f"{'*' if i == k else ' '}{c:.3f}/{s:.3f}" for i, (c, s) in enumerate(zip(cov, area))]
         ok = "adjacent corners" if out["adjacent_corners"] else f"held {out['held_corners']} (no adjacent pair)"

@@ -78,6 +78,14 @@ def metric_area(depth: np.ndarray, K: np.ndarray, mask: np.ndarray) -> float:
     return float((d * d).sum() / (K[0, 0] * K[1, 1]))
 
 
+def keep_pulling(area: float, last_area: float | None, pulls: int, cfg: dict) -> bool:
+    """policy.tension's rule: pull again unless max_pulls were made or the last pull grew the
+    area (from last_area to area) by less than min_gain; the first pull is always made."""
+    if pulls >= int(cfg["max_pulls"]):
+        return False
+    return last_area is None or area >= last_area * (1 + float(cfg["min_gain"]))
+
+
 def resample(points: np.ndarray, n: int) -> np.ndarray:
     """n points evenly spaced by arc length along a polyline."""
     p = np.asarray(points, float)
@@ -407,14 +415,13 @@ class FoldingPolicy:
         grew the silhouette's metric area below the hands by less than tension.min_gain, or
         tension.max_pulls were made (0 = off)."""
         t = self.cfg["tension"]
-        if int(t["max_pulls"]) <= 0:
+        if self.pulls >= int(t["max_pulls"]):
             return None
         mask, _, _ = self.below_hands(obs, z_ee)
         if mask is None:
             return None
         area = metric_area(obs["depth"], obs["intrinsics"], mask)
-        grew = self.last_area is None or area >= self.last_area * (1 + float(t["min_gain"]))
-        if not grew or self.pulls >= int(t["max_pulls"]):
+        if not keep_pulling(area, self.last_area, self.pulls, t):
             return None
         note = ("pull taut" if self.last_area is None else
                 f"pull taut: the last pull grew the area {100 * (area / self.last_area - 1):.1f} %")
