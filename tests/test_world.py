@@ -47,6 +47,28 @@ def test_grasp_fails_and_says_so_far_from_the_cloth(world):
         w.robot.grasp(FREE, [0, np.nan, 1])
 
 
+@pytest.mark.parametrize("one_layer", [True, False])
+def test_a_grasp_pinches_one_layer_of_a_folded_sheet(one_layer):
+    """A strip folded back on itself 1 cm behind: grasping its end takes that end's own layer only
+    (the jaws open 8 mm); without patch_one_layer the 2.5 cm sphere also took the layer behind."""
+    from types import SimpleNamespace
+
+    from clothsim.robot import Robot
+
+    s = np.arange(11) * 0.01                        # material position along the strip, m
+    x = np.where(s <= 0.05, s, 0.10 - s)             # folded back at 5 cm ...
+    z = np.where(s <= 0.05, 0.0, 0.01)               # ... 1 cm behind
+    scene = SimpleNamespace(verts=np.stack([x, np.zeros(11), z], 1), uv=np.stack([s, np.zeros(11)], 1))
+    rb = Robot(scene, {"grasp_radius": 0.03, "patch_radius": 0.025, "patch_max": 6, "patch_one_layer": one_layer})
+    got = rb._pick_vertices(np.array([0.0, 0.0, -0.002]))
+    assert got[0] == 0                               # the nearest vertex: the strip's end
+    far = [int(i) for i in got if s[i] > 0.05]       # vertices of the layer behind
+    if one_layer:
+        assert sorted(got.tolist()) == [0, 1, 2] and not far
+    else:
+        assert far and 10 in far
+
+
 def test_reach_limit_is_optional(world):
     w, _ = world
     reach = w.robot.cfg["reach"]

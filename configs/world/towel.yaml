@@ -17,6 +17,9 @@ robot:
   grasp_radius: 0.03     # m: grasp fails when no cloth vertex lies within this of the target
   patch_radius: 0.025    # m: held vertices lie within this of the nearest vertex (torque needs ~6)
   patch_max: 6           # vertices per gripper (pool of connect equalities)
+  patch_one_layer: true  # the patch is the nearest vertex's own layer: its vertices lie within
+                         # patch_radius of it in the flat sheet too (false: any vertex within
+                         # patch_radius in space, so a grasp on a corner also pinched the layer behind)
   speed: 0.6             # m/s, moves while holding cloth
   free_speed: 1.5        # m/s, moves of an empty gripper
   rotate_speed: 180.0    # deg/s about the vertical axis

@@ -99,10 +99,16 @@ class Robot:
         near = int(np.argmin(dist))
         if dist[near] > self.cfg["grasp_radius"]:
             return np.zeros(0, int)
-        # the patch: vertices close to the nearest one, nearest first; others' held vertices excluded
+        # the patch: vertices close to the nearest one, nearest first; others' held vertices excluded.
+        # one_layer: only the nearest vertex's own piece of cloth (close in the flat sheet too): the
+        # jaws open 8 mm, so they cannot also pinch a layer that hangs a couple of cm behind it
         taken = set(np.concatenate(self.held).tolist())
+        r = float(self.cfg["patch_radius"])
         dn = np.linalg.norm(v - v[near], axis=1)
-        order = [i for i in np.argsort(dn) if dn[i] <= self.cfg["patch_radius"] and i not in taken]
+        if self.cfg.get("patch_one_layer", True):
+            uv = self.scene.uv
+            dn = np.where(np.linalg.norm(uv - uv[near], axis=1) <= r, dn, np.inf)
+        order = [i for i in np.argsort(dn) if dn[i] <= r and i not in taken]
         return np.asarray(order[: int(self.cfg["patch_max"])], int)
 
     def _move_mocap(self, arm: int, target: np.ndarray, speed: float) -> None:

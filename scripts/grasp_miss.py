@@ -1,0 +1,166 @@
+"""Why does a grasp land off the corner? For every Grasp that the corner analysis chose (analyse
+phase, lateral point's state read right), in closed-loop attempts, the mesh before the grasp says
+where the nearest free corner adjacent to the held one is, and this splits the aim's error into
+  img   : the target pixel's distance to that corner's pixel (px, and m at the corner's depth)
+  ray   : the target's offset from the corner vertex along the camera's viewing ray (m, + = behind)
+  near  : the material distance (m) of the vertex nearest to the target (what the gripper takes)
+          to that corner, and whether the grasp then held a corner.
+So a miss with a small img but a large near is a depth (layer) error, a large img an image aim
+error. Scoring only: the mesh never steers.
+With --depth-rules, each grasp is also replayed in thought with other depth rules for the target
+(policy.grasp.depth_percentile : depth_window_px): the world's own vertex pick on the cloth as it
+hangs before the grasp, scored as the world scores a held corner (the gripper does not touch the
+cloth on its way, so the pick is what the grasp would take).
+
+  python scripts/grasp_miss.py --cloth b --seeds 100000-100019 [--method oracle|own] [--csv out.csv]
+  python scripts/grasp_miss.py --cloth train --seeds 300000-300029 --depth-rules 25:3,10:3,0:3,25:1
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+
+import unfolding  # noqa: F401  (import-order guard: edgenet before mujoco)
+import numpy as np
+from omegaconf import OmegaConf
+
+from clothsim.camera import project
+from clothsim.configs import compose
+from clothsim.env import TowelEnv
+from clothsim.states import STATE_NAMES
+from unfolding.controller import Controller, OracleController, check_observation
+
+
+def seeds(text: str) -> list[int]:
+    out = []
+    for part in text.split(","):
+        a, _, b = part.partition("-")
+        out += list(range(int(a), int(b or a) + 1))
+    return out
+
+
+def replay(env, ctl, dec, obs, rules) -> dict:
+    """{rule: held a corner} for the grasp dec, had its target's depth come from each rule."""
+    from clothsim.scoring import held_corners
+
+    g = ctl.policy.cfg["grasp"]
+    keep = dict(g)
+    sc, rb = env.world.scene, env.world.robot
+    tol = env.cfg["world"]["success"]["corner_tol"]
+    out = {}
+    try:
+        for pct, win in rules:
+            g["depth_percentile"], g["depth_window_px"] = pct, win
+            t = ctl.policy.to_world(dec.pixels[0], obs, dec.analysis["mask"])
+            patch = rb._pick_vertices(t)
+            out[f"{pct:g}:{win}"] = bool(len(patch)) and held_corners(sc, [patch], tol)[0] >= 0
+    finally:
+        g.clear()
+        g.update(keep)
+    return out
+
+
+def grasp_rows(env, ctl, seed: int, cloth: str, rules=()) -> list[dict]:
+    oracle = ctl.method == "oracle"
+    obs, info = env.reset(seed=seed)
+    ctl.reset()
+    rows = []
+    while True:
+        check_observation(obs)
+        edges = ctl.edges(obs, **({"labels": info["oracle_labels"]} if oracle else {}))
+        dec = ctl.policy.act(obs, edges)
+        if dec.action is None:
+            break
+        gt = info["ground_truth"]
+        row = None
+        if dec.phase == "analyse" and dec.name == "grasp" and dec.analysis is not None and dec.side:
+            free = int(np.asarray(dec.action["arm"]).item())
+            t, p = int(gt[dec.side]["state"]), int(dec.analysis[dec.side].state)
+            sc = env.world.scene
+            verts, corners = np.asarray(gt["vertices"]), np.asarray(gt["corners"])
+            hc = gt["outcome"]["held_corners"][1 - free]
+            cand = [(hc + 1) % 4, (hc + 3) % 4] if hc >= 0 else list(range(4))
+            target = np.asarray(dec.action["target"], float)
+            K, T = obs["intrinsics"].astype(float), obs["extrinsics"].astype(float)
+            k = min(cand, key=lambda j: np.linalg.norm(verts[corners[j]] - target))
+            cv = verts[corners[k]]
+            cpx = project(cv[None], K, T)[0][0]
+            tpx = np.asarray(dec.pixels[0], float) if dec.pixels else project(target[None], K, T)[0][0]
+            ray = cv - T[:3, 3]
+            ray /= np.linalg.norm(ray)
+            near = int(np.argmin(np.linalg.norm(verts - target, axis=1)))
+            mat = float(np.linalg.norm(sc.uv[near] - sc.uv[corners[k]]))
+            zc = float((cv - T[:3, 3]) @ T[:3, 2])
+            img = float(np.linalg.norm(tpx - cpx))
+            row = {"cloth": cloth, "seed": seed, "true": STATE_NAMES[t], "pred": STATE_NAMES[p],
+                   "img_px": round(img, 1), "img_m": round(img * zc / K[0, 0], 4),
+                   "ray_m": round(float((target - cv) @ ray), 4),
+                   "d3_m": round(float(np.linalg.norm(target - cv)), 4),
+                   "near_mat_m": round(mat, 4), "note": dec.note, "message": ""}
+            if rules:
+                row.update({f"rule {k}": v for k, v in replay(env, ctl, dec, obs, rules).items()})
+        obs, _, term, trunc, info = env.step(dec.action)
+        if row is not None:
+            h = info.get("ground_truth", {}).get("outcome", {}).get("held_corners", [-1, -1])[free]
+            row["held_corner"] = h >= 0 if info["ok"] else None
+            row["message"] = info["message"]
+            held = np.asarray(info.get("ground_truth", {}).get("held", [[], []])[free], int)
+            if info["ok"] and len(held):
+                uv = env.world.scene.uv
+                row["patch_mat_m"] = round(float(np.linalg.norm(uv[held] - uv[held[0]], axis=1).max()), 4)
+            rows.append(row)
+        if term or trunc:
+            break
+    return rows
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--cloth", default="b")
+    ap.add_argument("--seeds", default="100000-100019")
+    ap.add_argument("--method", default="oracle")
+    ap.add_argument("--csv", default=None)
+    ap.add_argument("--depth-rules", default="", help="percentile:window_px,... to replay each grasp with")
+    ap.add_argument("overrides", nargs="*", help="evaluate config overrides, e.g. policy.grasp.push_in=0.0")
+    a = ap.parse_args(argv)
+    cfg = OmegaConf.to_container(compose("evaluate", a.overrides), resolve=True)
+    cfg["threads"] = 1
+    if a.cloth not in cfg["episode_cloths"]:
+        print(f"--cloth must be one of {sorted(cfg['episode_cloths'])}, got {a.cloth!r}", file=sys.stderr)
+        return 2
+    env = TowelEnv({"world": cfg["world"], "camera": cfg["camera"], "cloth": cfg["episode_cloths"][a.cloth]},
+                   oracle_labels=True)
+    ctl = (OracleController if a.method == "oracle" else Controller).from_config(cfg, a.method)
+    rules = [(float(p), int(w)) for p, w in (r.split(":") for r in a.depth_rules.split(",") if r)]
+    rows = []
+    for s in seeds(a.seeds):
+        r = grasp_rows(env, ctl, s, a.cloth, rules)
+        rows += r
+        for x in r:
+            print(f"{s} {x['true']:>16} pred {x['pred']:>16} img {x['img_px']:5.1f}px {x['img_m']:.3f}m "
+                  f"ray {x['ray_m']:+.3f} d3 {x['d3_m']:.3f} near {x['near_mat_m']:.3f} held {x['held_corner']} patch {x.get('patch_mat_m', -1):.3f}",
+                  flush=True)
+    ok = [x for x in rows if x["true"] == x["pred"] and x["held_corner"] is not None]
+    for st in sorted({x["true"] for x in ok}):
+        g = [x for x in ok if x["true"] == st]
+        hit = [x for x in g if x["held_corner"]]
+        miss = [x for x in g if not x["held_corner"]]
+        med = lambda v: float(np.median(v)) if v else float("nan")  # noqa: E731
+        print(f"{st}: {len(g)} grasps, {len(hit)} on a corner; misses: median img {med([x['img_m'] for x in miss]):.3f} m, "
+              f"ray {med([x['ray_m'] for x in miss]):+.3f} m, near {med([x['near_mat_m'] for x in miss]):.3f} m; "
+              f"hits: img {med([x['img_m'] for x in hit]):.3f} m, ray {med([x['ray_m'] for x in hit]):+.3f} m")
+    for k in [k for k in (rows[0] if rows else {}) if k.startswith("rule ")]:
+        for st in sorted({x["true"] for x in ok}):
+            g = [x for x in ok if x["true"] == st]
+            print(f"{k}: {st}: {sum(x[k] for x in g)} of {len(g)} would hold a corner")
+    if a.csv:
+        with open(a.csv, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else ["cloth"])
+            w.writeheader()
+            w.writerows(rows)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
