@@ -4,7 +4,9 @@ where the nearest free corner adjacent to the held one is, and this splits the a
   img   : the target pixel's distance to that corner's pixel (px, and m at the corner's depth)
   ray   : the target's offset from the corner vertex along the camera's viewing ray (m, + = behind)
   near  : the material distance (m) of the vertex nearest to the target (what the gripper takes)
-          to that corner, and whether the grasp then held a corner.
+          to that corner, and whether the grasp then held a corner;
+  moved : how far (m) that corner moved between the frame and the gripper's arrival (the cloth
+          still swinging).
 So a miss with a small img but a large near is a depth (layer) error, a large img an image aim
 error. Scoring only: the mesh never steers.
 With --depth-rules, each grasp is also replayed in thought with other depth rules for the target
@@ -29,7 +31,17 @@ from clothsim.camera import project
 from clothsim.configs import compose
 from clothsim.env import TowelEnv
 from clothsim.states import STATE_NAMES
+from clothsim.robot import Robot
 from unfolding.controller import Controller, OracleController, check_observation
+
+_AT_PICK: dict = {}
+_pick = Robot._pick_vertices
+
+
+def _recording_pick(self, point):
+    """The world's pick, recording where the vertices are when the gripper arrives."""
+    _AT_PICK["verts"] = self.scene.verts.copy()
+    return _pick(self, point)
 
 
 def seeds(text: str) -> list[int]:
@@ -100,7 +112,10 @@ def grasp_rows(env, ctl, seed: int, cloth: str, rules=()) -> list[dict]:
                    "near_mat_m": round(mat, 4), "note": dec.note, "message": ""}
             if rules:
                 row.update({f"rule {k}": v for k, v in replay(env, ctl, dec, obs, rules).items()})
+        _AT_PICK.clear()
         obs, _, term, trunc, info = env.step(dec.action)
+        if row is not None and "verts" in _AT_PICK:
+            row["moved_m"] = round(float(np.linalg.norm(_AT_PICK["verts"][corners[k]] - cv)), 4)
         if row is not None:
             h = info.get("ground_truth", {}).get("outcome", {}).get("held_corners", [-1, -1])[free]
             row["held_corner"] = h >= 0 if info["ok"] else None
@@ -132,6 +147,7 @@ def main(argv=None) -> int:
     env = TowelEnv({"world": cfg["world"], "camera": cfg["camera"], "cloth": cfg["episode_cloths"][a.cloth]},
                    oracle_labels=True)
     ctl = (OracleController if a.method == "oracle" else Controller).from_config(cfg, a.method)
+    Robot._pick_vertices = _recording_pick
     rules = [(float(p), int(w)) for p, w in (r.split(":") for r in a.depth_rules.split(",") if r)]
     rows = []
     for s in seeds(a.seeds):
@@ -139,7 +155,8 @@ def main(argv=None) -> int:
         rows += r
         for x in r:
             print(f"{s} {x['true']:>16} pred {x['pred']:>16} img {x['img_px']:5.1f}px {x['img_m']:.3f}m "
-                  f"ray {x['ray_m']:+.3f} d3 {x['d3_m']:.3f} near {x['near_mat_m']:.3f} held {x['held_corner']} patch {x.get('patch_mat_m', -1):.3f}",
+                  f"ray {x['ray_m']:+.3f} d3 {x['d3_m']:.3f} near {x['near_mat_m']:.3f} held {x['held_corner']} patch {x.get('patch_mat_m', -1):.3f} "
+                  f"moved {x.get('moved_m', -1):.3f}",
                   flush=True)
     ok = [x for x in rows if x["true"] == x["pred"] and x["held_corner"] is not None]
     for st in sorted({x["true"] for x in ok}):

@@ -29,7 +29,10 @@ robot:
   reach: {enabled: false, center: [0.0, 0.0, 1.0], radius: 0.9}  # optional reachability limit
 # Settle: the cloth is settled when the fastest vertex moves slower than speed_tol for hold_time;
 # after max_time the observation is taken anyway and `settled` is False in the step info.
-settle: {speed_tol: 0.03, hold_time: 0.15, max_time: 4.0}
+# speed_tol 0.03 m/s for 0.15 s passed while a hanging cloth still swung slowly (a turning point
+# of a slow twist): its corners then moved 2.5-5.7 cm between the frame and a grasp's arrival
+# (scripts/grasp_miss.py, training towel, seeds 300002/6/13); at 0.01 m/s for 0.3 s, 0.5-1.4 cm
+settle: {speed_tol: 0.01, hold_time: 0.3, max_time: 4.0}
 limits:
   max_stretch: 0.5       # largest edge strain (len/len0 - 1) before the simulation counts as blown up
   max_speed: 30.0        # m/s: any vertex faster than this counts as blown up
