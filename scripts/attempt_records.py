@@ -1,10 +1,20 @@
 """Reading evaluate.py's attempts.jsonl files for the diagnostic scripts (verify_thresholds.py,
-grasp_outcomes.py): each attempt once, however many files or resumed runs hold it."""
+grasp_outcomes.py): each attempt once, however many files or resumed runs hold it; and the seed
+lists the scripts that run attempts themselves take (tension_pull.py, grasp_miss.py)."""
 from __future__ import annotations
 
 from pathlib import Path
 
 from clothsim.dataset import read_jsonl
+
+
+def seeds(text: str) -> list[int]:
+    """'300000-300007' or '1,5,7' (or both, comma-separated) -> the seeds."""
+    out = []
+    for part in text.split(","):
+        a, _, b = part.partition("-")
+        out += list(range(int(a), int(b or a) + 1))
+    return out
 
 
 def missing(paths) -> str | None:

@@ -27,6 +27,7 @@ import unfolding  # noqa: F401  (import-order guard: edgenet before mujoco)
 import numpy as np
 from omegaconf import OmegaConf
 
+from attempt_records import seeds
 from clothsim.camera import project
 from clothsim.configs import compose
 from clothsim.env import TowelEnv
@@ -42,14 +43,6 @@ def _recording_pick(self, point):
     """The world's pick, recording where the vertices are when the gripper arrives."""
     _AT_PICK["verts"] = self.scene.verts.copy()
     return _pick(self, point)
-
-
-def seeds(text: str) -> list[int]:
-    out = []
-    for part in text.split(","):
-        a, _, b = part.partition("-")
-        out += list(range(int(a), int(b or a) + 1))
-    return out
 
 
 def replay(env, ctl, dec, obs, rules) -> dict:

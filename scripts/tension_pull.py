@@ -14,18 +14,11 @@ import unfolding  # noqa: F401  (import-order guard: edgenet before mujoco)
 import numpy as np
 from omegaconf import OmegaConf
 
+from attempt_records import seeds
 from clothsim.configs import compose
 from clothsim.env import TowelEnv
 from edgenet.pipeline import z_ee_from
 from unfolding.policy import FoldingPolicy, keep_pulling, metric_area
-
-
-def seeds(text: str) -> list[int]:
-    out = []
-    for part in text.split(","):
-        a, _, b = part.partition("-")
-        out += list(range(int(a), int(b or a) + 1))
-    return out
 
 
 def main():
