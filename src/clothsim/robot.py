@@ -105,7 +105,7 @@ class Robot:
         taken = set(np.concatenate(self.held).tolist())
         r = float(self.cfg["patch_radius"])
         dn = np.linalg.norm(v - v[near], axis=1)
-        if self.cfg.get("patch_one_layer", True):
+        if self.cfg["patch_one_layer"]:
             uv = self.scene.uv
             dn = np.where(np.linalg.norm(uv - uv[near], axis=1) <= r, dn, np.inf)
         order = [i for i in np.argsort(dn) if dn[i] <= r and i not in taken]
