@@ -22,13 +22,19 @@ $(STAMP): pyproject.toml
 setup: $(STAMP)
 
 # The main job on the embedded default, reduced in size so that it fits 20 minutes on 2 cores:
-# a small training-towel dataset, the three edge classifiers trained briefly (DEMO_MINUTES each,
-# local and global side by side), then evaluate.py on small test sets of cloths a-d (Table 3) and
-# DEMO_ATTEMPTS closed-loop attempts per cloth (Tables 1-2), printed marked as reduced-size.
+# a small training-towel dataset, the edge classifiers trained briefly (DEMO_MINUTES each, two
+# at a time on one thread each: local beside global, then own beside the corner-state classifier
+# and the corner locator, DEMO_STATE_SECONDS each), then evaluate.py on small test sets of cloths
+# a-d (Table 3: DEMO_TEST_CONFIGURATIONS x DEMO_TEST_VIEWS frames each) and DEMO_ATTEMPTS
+# closed-loop attempts per cloth (Tables 1-2), printed marked as reduced-size.
 DEMO_MINUTES ?= 2
+DEMO_STATE_SECONDS ?= 60
 DEMO_ATTEMPTS ?= 2
+DEMO_TEST_CONFIGURATIONS ?= 1
+DEMO_TEST_VIEWS ?= 8
 DEMO = outputs/demo
 DEMO_TRAIN = $(PY) train.py dataset_dir=data/demo_train data=small threads=1 trainer.max_epochs=1000 trainer.max_time=00:00:$(shell printf %02d $(DEMO_MINUTES)):00 callbacks.progress.refresh_rate=50
+DEMO_STATE_TIME = trainer.max_time=00:00:$(shell printf %02d:%02d $$(($(DEMO_STATE_SECONDS) / 60)) $$(($(DEMO_STATE_SECONDS) % 60)))
 demo: $(STAMP)
 	$(PY) -m clothsim.generate data=small workers=2 out=data/demo_train
 	@echo "contact sheet: data/demo_train/contact_sheet.png"
@@ -37,11 +43,13 @@ demo: $(STAMP)
 	$(DEMO_TRAIN) model=local_patch hydra.run.dir=$(DEMO)/local_patch > $(DEMO)-local.log 2>&1 & pa=$$!; \
 	$(DEMO_TRAIN) model=global_fcn hydra.run.dir=$(DEMO)/global_fcn > $(DEMO)-global.log 2>&1 & pb=$$!; \
 	wait $$pa && wait $$pb || { echo "demo training failed: see $(DEMO)-local.log, $(DEMO)-global.log"; exit 1; }
-	$(DEMO_TRAIN) model=edge_unet threads=2 hydra.run.dir=$(DEMO)/edge_unet
-	$(DEMO_TRAIN) model=corner_state threads=2 trainer.max_time=00:00:01:00 hydra.run.dir=$(DEMO)/corner_state > $(DEMO)-corner_state.log 2>&1
-	$(DEMO_TRAIN) model=corner_locator threads=2 trainer.max_time=00:00:01:00 hydra.run.dir=$(DEMO)/corner_locator > $(DEMO)-corner_locator.log 2>&1
+	@echo "training the own model beside the corner-state classifier and the corner locator (logs: $(DEMO)-edge_unet.log, $(DEMO)-corner_state.log, $(DEMO)-corner_locator.log)"
+	$(DEMO_TRAIN) model=edge_unet hydra.run.dir=$(DEMO)/edge_unet > $(DEMO)-edge_unet.log 2>&1 & pa=$$!; \
+	{ $(DEMO_TRAIN) model=corner_state $(DEMO_STATE_TIME) hydra.run.dir=$(DEMO)/corner_state > $(DEMO)-corner_state.log 2>&1 && \
+	  $(DEMO_TRAIN) model=corner_locator $(DEMO_STATE_TIME) hydra.run.dir=$(DEMO)/corner_locator > $(DEMO)-corner_locator.log 2>&1; } & pb=$$!; \
+	wait $$pa && wait $$pb || { echo "demo training failed: see $(DEMO)-edge_unet.log, $(DEMO)-corner_state.log, $(DEMO)-corner_locator.log"; exit 1; }
 	$(PY) evaluate.py models.local=$(DEMO)/local_patch/model.onnx models.global=$(DEMO)/global_fcn/model.onnx \
-	  models.own=$(DEMO)/edge_unet/model.onnx models.corner_state=$(DEMO)/corner_state/model.onnx models.corner_locator=$(DEMO)/corner_locator/model.onnx validation.dataset_dir=data/demo_train data.configurations=2 data.views=4 \
+	  models.own=$(DEMO)/edge_unet/model.onnx models.corner_state=$(DEMO)/corner_state/model.onnx models.corner_locator=$(DEMO)/corner_locator/model.onnx validation.dataset_dir=data/demo_train data.configurations=$(DEMO_TEST_CONFIGURATIONS) data.views=$(DEMO_TEST_VIEWS) \
 	  "test_dir='data/demo_test_{cloth}_s1000'" episodes.attempts=$(DEMO_ATTEMPTS) 'episodes.methods=[own,oracle]' \
 	  episodes.reduced=true episodes.resume=false out=$(DEMO)/evaluate
 	@echo "demo results: $(DEMO)/evaluate (table3.txt, tables12.txt, episodes_strip.png, unfolding_success.png)"

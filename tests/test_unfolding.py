@@ -187,7 +187,7 @@ def test_rejected_spreads_lead_to_a_regrasp_after_max_rejects(world, eval_cfg, m
         pol.phase = "verify"
         obs["grippers_closed"] = np.array([1, 1], np.int8)
         d = pol.act(obs, edges)
-        assert d.name == "release" and d.note.startswith("not unfolded") and set(d.checks) == {"fill", "physical", "overhang_px"}
+        assert d.name == "release" and d.note.startswith("not unfolded") and set(d.checks) == {"fill", "physical", "overhang_px", "symmetry"}
         obs["grippers_closed"] = np.array([1, 0], np.int8)
         assert pol.act(obs, edges).name == "move"          # the free hand leaves the view
         d = pol.act(obs, edges)
@@ -590,3 +590,51 @@ def test_tension_pulls_outward_while_the_spread_cloth_still_grows(eval_cfg, max_
         assert d.action["arm"] == 1 and d.name == "move"
     assert names == {0: ["verify"], 1: ["tension", "verify"], 3: ["tension", "tension", "verify"]}[max_pulls]
     assert d.checks is not None and "fill" in d.checks      # the check ran on the frame that stopped it
+
+
+def _quad_mask(pts, shape=(120, 160)):
+    import cv2
+
+    m = np.zeros(shape, np.uint8)
+    cv2.fillPoly(m, [np.array(pts, np.int32)], 1)
+    return m.astype(bool)
+
+
+def test_symmetry_ignores_taper_and_tilt_but_sees_a_hand_off_its_corner():
+    """policy.symmetry: a spread held by two adjacent corners is its own mirror image about the
+    hands' bisector whether it hangs as a rectangle or tapers (a soft cloth stretched at the top),
+    and at any tilt of the hands' line; a corner folded away under one hand breaks it, though the
+    rectangle fill of that shape is higher than the taper's."""
+    from unfolding.policy import rect_fill, symmetry
+
+    gu, gv = np.array([40.0, 120.0]), np.array([20.0, 20.0])
+    rect = _quad_mask([(40, 20), (120, 20), (120, 100), (40, 100)])
+    taper = _quad_mask([(40, 20), (120, 20), (108, 100), (52, 100)])
+    cut = _quad_mask([(40, 20), (120, 20), (120, 100), (64, 100), (40, 70)])
+    assert symmetry(rect, gu, gv) > 0.97 and symmetry(taper, gu, gv) > 0.97
+    assert symmetry(cut, gu, gv) < 0.9
+    assert rect_fill(taper) < rect_fill(cut)          # what fill alone would get backwards
+    # tilted hands: the same rectangle turned by 20 degrees about its top-left corner
+    c, s = np.cos(np.radians(20)), np.sin(np.radians(20))
+    R = lambda x, y: (40 + c * (x - 40) - s * (y - 20), 20 + s * (x - 40) + c * (y - 20))
+    tilted = _quad_mask([R(40, 20), R(120, 20), R(120, 100), R(40, 100)], (160, 200))
+    (u0, v0), (u1, v1) = R(40, 20), R(120, 20)
+    assert symmetry(tilted, np.array([u0, u1]), np.array([v0, v1])) > 0.95
+    assert symmetry(rect, np.array([80.0, 80.0]), gv) == 0.0       # one point: no bisector
+
+
+def test_verify_rejects_an_asymmetric_spread_only_when_min_symmetry_is_set(world, eval_cfg):
+    """verify.min_symmetry (null = off) rejects on its own: same frame, same other checks."""
+    w, cfg = world
+    obs, edges, _, _ = _frame(w, cfg, _diamond(w))
+    pc = eval_cfg["policy"]
+    pc["verify"].update(min_fill=0.0, max_overhang_px=None, min_symmetry=None)
+    pol = FoldingPolicy(pc, cfg["world"]["labels"]["gamma"])
+    from edgenet.pipeline import z_ee_from
+
+    z_ee = z_ee_from(obs["extrinsics"], obs["gripper_poses"][0])
+    ok, _, checks = pol.verify(obs, None, z_ee)
+    assert ok and 0.0 <= checks["symmetry"] <= 1.0
+    pc["verify"]["min_symmetry"] = min(checks["symmetry"] + 0.01, 1.0)
+    ok2, why, _ = FoldingPolicy(pc, cfg["world"]["labels"]["gamma"]).verify(obs, None, z_ee)
+    assert not ok2 and "symmetry" in why

@@ -77,6 +77,8 @@ verify:                  # after Unfold, from the frame: done, or release and st
   max_overhang_px: 10    # at most this far outward past the hand's column (null = not checked).
                          # 14 before; 10 accepts none of the 68 not-unfolded spreads of training-
                          # towel seeds 300000-300049 (with min_fill 0.92), 14 accepts 3
+  min_symmetry: null     # IoU of the silhouette with its mirror image about the perpendicular bisector
+                         # of the hands (null = not checked)
   max_rejects: 2         # (recover: regrasp) after this many rejected spreads since the last
                          # regrasp, the restart regrasps the lowest point instead of shaking: the
                          # same hanging shape gives the same grasp and the same spread (null = never)

@@ -78,6 +78,45 @@ def metric_area(depth: np.ndarray, K: np.ndarray, mask: np.ndarray) -> float:
     return float((d * d).sum() / (K[0, 0] * K[1, 1]))
 
 
+def rect_fill(mask: np.ndarray, contour: np.ndarray | None = None) -> float:
+    """The silhouette's area over its minimum-area rectangle's (1 for a rectangle)."""
+    contour = outline(mask) if contour is None else contour
+    box = cv2.contourArea(cv2.boxPoints(cv2.minAreaRect(contour.astype(np.float32))))
+    return float(mask.sum() / max(box, 1.0))
+
+
+def symmetry(mask: np.ndarray, gu, gv) -> float:
+    """IoU of the silhouette with its mirror image about the perpendicular bisector of the two
+    hands' pixels. A towel held by two adjacent corners hangs as its own mirror image whatever
+    its sag, taper or stretch; a hand short of its corner, or a twist, breaks that."""
+    g0, g1 = np.array([gu[0], gv[0]], float), np.array([gu[1], gv[1]], float)
+    d = g1 - g0
+    n = float(np.linalg.norm(d))
+    if n < 1.0:
+        return 0.0
+    d /= n
+    mid = (g0 + g1) / 2
+    A = np.eye(2) - 2 * np.outer(d, d)          # reflection across the bisector through mid
+    M = np.hstack([A, (mid - A @ mid)[:, None]]).astype(np.float64)
+    m8 = mask.astype(np.uint8)
+    mirror = cv2.warpAffine(m8, M, (mask.shape[1], mask.shape[0]), flags=cv2.INTER_NEAREST) > 0
+    union = np.logical_or(mask, mirror).sum()
+    return float(np.logical_and(mask, mirror).sum() / union) if union else 0.0
+
+
+def overhang_px(mask: np.ndarray, gu, gv, corner_rows: int) -> list[float]:
+    """How far (px) the cloth reaches outward past each hand's column within corner_rows below
+    it: a hand that holds the hem short of its corner leaves the corner's flap hanging beside it."""
+    over = []
+    for arm in (0, 1):
+        sign = 1.0 if gu[arm] >= gu[1 - arm] else -1.0
+        r0 = int(np.ceil(gv[arm]))
+        band = mask[max(r0, 0):max(r0 + int(corner_rows), 0)]
+        cs = np.nonzero(band.any(0))[0]
+        over.append(float(max(sign * (cs - gu[arm]))) if len(cs) else 0.0)
+    return over
+
+
 def keep_pulling(area: float, last_area: float | None, pulls: int, cfg: dict) -> bool:
     """policy.tension's rule: pull again unless max_pulls were made or the last pull grew the
     area (from last_area to area) by less than min_gain; the first pull is always made."""
@@ -441,24 +480,19 @@ class FoldingPolicy:
         if mask is None:
             return False, "no cloth below the grippers", {}
         contour = outline(mask)
-        fill = float(mask.sum() / max(cv2.contourArea(cv2.boxPoints(cv2.minAreaRect(contour.astype(np.float32)))), 1.0))
+        fill = rect_fill(mask, contour)
+        sym = symmetry(mask, gu, gv)
         if edges is None:     # a planner without edge classes (hough.py): the shape alone
             phys = 1.0
         else:
             rows, cols, prob = edges
             on = outline_band(contour, mask.shape, self.cfg["corners"]["contour_px"])[rows, cols]
             phys = float((prob[on] > self.cfg["corners"]["threshold"]).mean()) if on.any() else 0.0
-        # a hand that holds the hem short of its corner leaves the corner's flap hanging beside it:
-        # the cloth reaches outward past that hand just below it
-        over = []
-        for arm in (0, 1):
-            sign = 1.0 if gu[arm] >= gu[1 - arm] else -1.0
-            r0 = int(np.ceil(gv[arm]))
-            band = mask[max(r0, 0):max(r0 + int(v["corner_rows_px"]), 0)]
-            cs = np.nonzero(band.any(0))[0]
-            over.append(float(max(sign * (cs - gu[arm]))) if len(cs) else 0.0)
-        lim = v.get("max_overhang_px")
-        ok = fill >= v["min_fill"] and phys >= v["min_physical"] and (lim is None or max(over) <= float(lim))
-        checks = {"fill": round(fill, 4), "physical": round(phys, 4), "overhang_px": [round(o, 1) for o in over]}
+        over = overhang_px(mask, gu, gv, int(v["corner_rows_px"]))
+        lim, min_sym = v.get("max_overhang_px"), v["min_symmetry"]
+        ok = (fill >= v["min_fill"] and phys >= v["min_physical"] and (lim is None or max(over) <= float(lim))
+              and (min_sym is None or sym >= float(min_sym)))
+        checks = {"fill": round(fill, 4), "physical": round(phys, 4), "overhang_px": [round(o, 1) for o in over],
+                  "symmetry": round(sym, 4)}
         return ok, (f"fill {fill:.2f} (>= {v['min_fill']}), outline physical {phys:.2f} (>= {v['min_physical']}), "
-                    f"overhang {over[0]:.0f}/{over[1]:.0f} px (<= {lim})"), checks
+                    f"overhang {over[0]:.0f}/{over[1]:.0f} px (<= {lim}), symmetry {sym:.2f} (>= {min_sym})"), checks

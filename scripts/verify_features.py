@@ -1,0 +1,93 @@
+"""Score after-Unfold checks on labelled spreads (scripts/verify_spreads.py's .npz files).
+
+Each spread's silhouette below the hands is measured as policy.verify does (fill of the
+minimum-area rectangle, overhang past each hand) and by the mirror symmetry about the
+perpendicular bisector of the two hands (verify.min_symmetry): a towel held by two adjacent
+corners hangs as its own mirror image whatever its sag, taper or stretch; a hand short of its
+corner breaks that. For every rule in the grid it prints false accepts and false rejects per file.
+Choose on cloth=train files only.
+
+    python scripts/verify_features.py outputs/verify_spreads/train.npz [--fill 0.8 0.85 0.9 0.92] \
+        [--symmetry 0 0.85 0.9 0.93]
+"""
+import argparse
+import itertools
+
+import unfolding  # noqa: F401  (import-order guard)
+import numpy as np
+from omegaconf import OmegaConf
+
+from clothsim.configs import compose
+from unfolding.policy import overhang_px, rect_fill, symmetry
+
+
+def load(path):
+    z = np.load(path)
+    cols = str(z["columns"]).split()
+    rows = []
+    for i, m in enumerate(z["meta"]):
+        r = dict(zip(cols, m.tolist()))
+        r["file"], r["i"] = path, i
+        if f"mask{i}" in z:
+            y0, x0 = z[f"origin{i}"]
+            crop = z[f"mask{i}"]
+            g = z[f"grippers{i}"].astype(float)
+            r["mask"], r["gu"], r["gv"] = crop, g[:, 0] - x0, g[:, 1] - y0
+        else:
+            r["mask"] = None
+        rows.append(r)
+    return str(z["cloth"]), rows
+
+
+def measure(r, corner_rows):
+    if r["mask"] is None:
+        return {"fill": 0.0, "symmetry": 0.0, "overhang": np.inf}
+    m = r["mask"].astype(bool)
+    # pad so that mirrored pixels (and the grippers, above the crop) stay in the frame
+    p = int(max(m.shape) + 10)
+    big = np.zeros((m.shape[0] + 2 * p, m.shape[1] + 2 * p), bool)
+    big[p:p + m.shape[0], p:p + m.shape[1]] = m
+    gu, gv = r["gu"] + p, r["gv"] + p
+    return {"fill": rect_fill(big), "symmetry": symmetry(big, gu, gv),
+            "overhang": max(overhang_px(big, gu, gv, corner_rows))}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("files", nargs="+")
+    ap.add_argument("--fill", type=float, nargs="+", default=[0.8, 0.85, 0.88, 0.9, 0.92])
+    ap.add_argument("--symmetry", type=float, nargs="+", default=[0.0, 0.85, 0.88, 0.9, 0.92, 0.94])
+    ap.add_argument("--overhang", type=float, nargs="+", default=[10.0])
+    ap.add_argument("--show", action="store_true", help="print every spread's values")
+    a = ap.parse_args()
+    v = OmegaConf.to_container(compose("evaluate", []), resolve=True)["policy"]["verify"]
+    data = []
+    for f in a.files:
+        cloth, rows = load(f)
+        for r in rows:
+            r.update(measure(r, int(v["corner_rows_px"])))
+        data.append((f, cloth, rows))
+        if a.show:
+            for r in rows:
+                print(f"{cloth} {int(r['seed'])} {int(r['offset']):+d} unfolded {int(r['unfolded'])} cov "
+                      f"{r['coverage']:.3f} fill {r['fill']:.3f} sym {r['symmetry']:.3f} over {r['overhang']:.0f}")
+    for f, cloth, rows in data:
+        pos = [r for r in rows if r["unfolded"]]
+        neg = [r for r in rows if not r["unfolded"]]
+        print(f"\n{f} ({cloth}): {len(pos)} unfolded spreads, {len(neg)} not")
+        for q, name in ((0.0, "min"), (0.1, "p10"), (0.5, "median"), (0.9, "p90"), (1.0, "max")):
+            cells = []
+            for key in ("fill", "symmetry"):
+                for lab, rr in (("unf", pos), ("not", neg)):
+                    cells.append(f"{key} {lab} {np.quantile([r[key] for r in rr], q):.3f}" if rr else f"{key} {lab} -")
+            print(f"  {name:6s} " + "  ".join(cells))
+        print("  min_fill min_symmetry max_overhang: false accepts / false rejects")
+        for fl, sy, ov in itertools.product(a.fill, a.symmetry, a.overhang):
+            acc = [r["fill"] >= fl and r["symmetry"] >= sy and r["overhang"] <= ov for r in rows]
+            fa = sum(bool(x and not r["unfolded"]) for x, r in zip(acc, rows))
+            fr = sum(bool((not x) and r["unfolded"]) for x, r in zip(acc, rows))
+            print(f"  {fl:.2f} {sy:.2f} {ov:4.0f}: {fa:3d} / {fr:3d}")
+
+
+if __name__ == "__main__":
+    main()
