@@ -41,16 +41,19 @@ def samples(paths, cloths=None) -> list[dict]:
                 if not c:        # no cloth below the grippers: nothing measured
                     continue
                 out.append({"cloth": r.get("cloth"), "method": r["method"], "seed": r["seed"],
-                            "fill": c["fill"], "physical": c["physical"],
+                            "fill": c["fill"], "physical": c["physical"], "symmetry": c.get("symmetry", float("nan")),
                             "overhang": max(c["overhang_px"]), "unfolded": bool(before["unfolded"]),
                             "coverage": before["coverage"], "held": before["held_corners"]})
             before = s.get("after")
     return out
 
 
-def judge(rows, min_fill, min_physical, max_overhang):
+def judge(rows, min_fill, min_physical, max_overhang, min_symmetry=0.0):
+    """False accepts and false rejects; a step recorded before symmetry was measured fails any
+    min_symmetry > 0."""
     acc = [r["fill"] >= min_fill and r["physical"] >= min_physical and
-           (max_overhang is None or r["overhang"] <= max_overhang) for r in rows]
+           (max_overhang is None or r["overhang"] <= max_overhang) and
+           (min_symmetry <= 0 or r["symmetry"] >= min_symmetry) for r in rows]
     fa = sum(a and not r["unfolded"] for a, r in zip(acc, rows))
     fr = sum((not a) and r["unfolded"] for a, r in zip(acc, rows))
     return fa, fr
@@ -62,7 +65,8 @@ def main(argv=None) -> int:
     ap.add_argument("--cloths", nargs="*", default=["train"], help="cloths to read (default: train only)")
     ap.add_argument("--fill", nargs="*", type=float, default=[0.85, 0.88, 0.9, 0.91, 0.92, 0.93, 0.94])
     ap.add_argument("--physical", nargs="*", type=float, default=[0.0, 0.5, 0.7])
-    ap.add_argument("--overhang", nargs="*", type=float, default=[14.0])
+    ap.add_argument("--overhang", nargs="*", type=float, default=[10.0])
+    ap.add_argument("--symmetry", nargs="*", type=float, default=[0.0], help="min_symmetry values (0 = off)")
     ap.add_argument("--list", action="store_true", help="print every sample")
     a = ap.parse_args(argv)
     if err := missing(a.attempts):
@@ -77,12 +81,15 @@ def main(argv=None) -> int:
           f"methods {sorted({r['method'] for r in rows})}")
     if a.list:
         for r in sorted(rows, key=lambda r: (r["unfolded"], r["fill"])):
-            print(f"  {r['cloth']:>5} {r['method']:>6} {r['seed']} fill {r['fill']:.3f} phys {r['physical']:.2f} "
+            print(f"  {r['cloth']:>5} {r['method']:>6} {r['seed']} fill {r['fill']:.3f} sym {r['symmetry']:.3f} "
+                  f"phys {r['physical']:.2f} "
                   f"over {r['overhang']:5.1f}  unfolded {int(r['unfolded'])} cov {r['coverage']:.3f} held {r['held']}")
-    print(f"{'min_fill':>8} {'min_phys':>8} {'max_over':>8} {'false accept':>12} {'false reject':>12}")
-    for f, ph, o in itertools.product(a.fill, a.physical, a.overhang):
-        fa, fr = judge(rows, f, ph, o)
-        print(f"{f:8.2f} {ph:8.2f} {o:8.1f} {fa:6d} / {len(rows) - pos:<4d} {fr:6d} / {pos:<4d}")
+    if any(s > 0 for s in a.symmetry) and (n := sum(r["symmetry"] != r["symmetry"] for r in rows)):
+        print(f"note: {n} steps were recorded before symmetry was measured; min_sym > 0 rejects them")
+    print(f"{'min_fill':>8} {'min_phys':>8} {'max_over':>8} {'min_sym':>8} {'false accept':>12} {'false reject':>12}")
+    for f, ph, o, sy in itertools.product(a.fill, a.physical, a.overhang, a.symmetry):
+        fa, fr = judge(rows, f, ph, o, sy)
+        print(f"{f:8.2f} {ph:8.2f} {o:8.1f} {sy:8.2f} {fa:6d} / {len(rows) - pos:<4d} {fr:6d} / {pos:<4d}")
     return 0
 
 

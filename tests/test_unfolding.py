@@ -389,7 +389,7 @@ def test_closed_loop_attempt_is_reproducible_and_resumes_from_its_cache(tmp_path
     assert s["attempts"] == 1 and s["unfolded"] == int(r["unfolded"])
     for st in r["steps"]:      # the after-Unfold check records what it measured
         if st["phase"] == "verify" and st["checks"]:
-            assert set(st["checks"]) == {"fill", "physical", "overhang_px"}
+            assert set(st["checks"]) == {"fill", "physical", "overhang_px", "symmetry"}
 
 
 def test_verify_threshold_sweep_counts_false_accepts_and_rejects(tmp_path):
@@ -408,7 +408,7 @@ def test_verify_threshold_sweep_counts_false_accepts_and_rejects(tmp_path):
 
     recs = [  # seed 1: a spread that is not unfolded (fill 0.89), then one that is (fill 0.95)
         {"cloth": "train", "method": "own", "seed": 1, "steps": [
-            step("unfold", False), step("verify", False, {"fill": 0.89, "physical": 0.6, "overhang_px": [2, 3]}),
+            step("unfold", False), step("verify", False, {"fill": 0.89, "physical": 0.6, "overhang_px": [2, 3], "symmetry": 0.8}),
             step("unfold", True), step("verify", None, {"fill": 0.95, "physical": 0.4, "overhang_px": [20, 1]})]},
         {"cloth": "train", "method": "own", "seed": 2, "steps": [
             step("unfold", True),
@@ -419,17 +419,21 @@ def test_verify_threshold_sweep_counts_false_accepts_and_rejects(tmp_path):
     f = tmp_path / "attempts.jsonl"
     f.write_text("".join(json.dumps(r) + "\n" for r in recs))
     r = subprocess.run([sys.executable, "scripts/verify_thresholds.py", str(f), "--fill", "0.85", "0.9",
-                        "--physical", "0", "0.5", "--overhang", "14"], capture_output=True, text=True)
+                        "--physical", "0", "0.5", "--overhang", "14", "--symmetry", "0", "0.9"],
+                       capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     lines = r.stdout.splitlines()
     assert lines[0].startswith("3 verify steps (2 unfolded, 1 not)")
-    got = {tuple(float(v) for v in ln.split()[:3]): (int(ln.split()[3]), int(ln.split()[6]))
-           for ln in lines[2:]}
+    assert "2 steps were recorded before symmetry was measured" in lines[1]
+    got = {tuple(float(v) for v in ln.split()[:4]): (int(ln.split()[4]), int(ln.split()[7]))
+           for ln in lines[3:]}
     # fill 0.85: seed 1's first spread passes (false accept); its second hangs 20 px past a hand
-    assert got[(0.85, 0.0, 14.0)] == (1, 1)
-    assert got[(0.9, 0.0, 14.0)] == (0, 1)
-    assert got[(0.9, 0.5, 14.0)] == (0, 1)      # seed 2 (physical 0.80) passes; seed 1's second fails anyway
-    assert got[(0.85, 0.5, 14.0)] == (1, 1)
+    assert got[(0.85, 0.0, 14.0, 0.0)] == (1, 1)
+    assert got[(0.9, 0.0, 14.0, 0.0)] == (0, 1)
+    # seed 1's first step has symmetry 0.8: min_sym 0.9 rejects it; seed 2's note has none: rejected
+    assert got[(0.85, 0.0, 14.0, 0.9)] == (0, 2)
+    assert got[(0.9, 0.5, 14.0, 0.0)] == (0, 1)      # seed 2 (physical 0.80) passes; seed 1's second fails anyway
+    assert got[(0.85, 0.5, 14.0, 0.0)] == (1, 1)
     bad = subprocess.run([sys.executable, "scripts/verify_thresholds.py", str(tmp_path / "none.jsonl")],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "none.jsonl" in bad.stderr

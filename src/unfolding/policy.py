@@ -15,8 +15,9 @@ initial position holds a corner in it), arm 1 is the free hand.
   tension  -> (this project's addition) pull the free hand outward in small steps while the cloth's
               silhouette below the hands still grows from one step to the next (the robot pulls
               the towel taut: a bulging or slack cloth covers less than its flat area)
-  verify   -> the spread cloth's silhouette fills its rotated box, no flap hangs outward past a
-              hand (and, with verify.min_physical > 0, its outline is hem): done. Otherwise
+  verify   -> the spread cloth's silhouette is its own mirror image about the hands' bisector,
+              fills its rotated box, no flap hangs outward past a hand (and, with
+              verify.min_physical > 0, its outline is hem): done. Otherwise
               release the free hand, shake, and start again (seed 003), trying the other lateral
               point first on the next analysis; after verify.max_rejects rejected spreads the
               restart regrasps instead of shaking.
@@ -471,9 +472,10 @@ class FoldingPolicy:
                         note=note)
 
     def verify(self, obs, edges, z_ee) -> tuple[bool, str, dict]:
-        """From the frame: is the cloth spread between the two hands? Its silhouette must fill its
-        minimum-area rectangle, no flap may hang outward past a hand, and (min_physical > 0) its
-        outline must be mostly hem (physical edge pixels; skipped when edges is None).
+        """From the frame: is the cloth spread between the two hands? Its silhouette must be its
+        own mirror image about the hands' bisector (min_symmetry), fill its minimum-area
+        rectangle, no flap may hang outward past a hand, and (min_physical > 0) its outline must
+        be mostly hem (physical edge pixels; skipped when edges is None).
         Returns (done, why, the measured values)."""
         v = self.cfg["verify"]
         mask, gu, gv = self.below_hands(obs, z_ee)
