@@ -63,13 +63,11 @@ retreat:                 # after a release or a missed grasp the open free hand 
   side: 0.5              # m sideways (across the camera's view) from the presenting hand
   up: 0.4                # m above it
 verify:                  # after Unfold, from the frame: done, or release and start again
-  min_fill: 0.85         # silhouette area / its minimum-area rectangle: a guard against shapes that are
-                         # symmetric but not spread (a towel held by diagonal corners hangs as a
-                         # triangle). 0.92 before min_symmetry (chosen on training-towel attempts,
-                         # seeds 300000-300049): it rejected half of b's unfolded spreads (soft b
-                         # tapers below the hands) and accepted 10 of 60 scripted spreads with a
-                         # hand 4 cm off its corner (scripts/verify_spreads.py, seeds 300000-300019).
-                         # 0.85 lies below every unfolded scripted training spread (min 0.928)
+  min_fill: 0.92         # silhouette area / its minimum-area rectangle. Chosen on training-towel
+                         # attempts only (seeds 300000-300049, scripts/verify_thresholds.py): 0.85
+                         # accepted 21 of 68 spreads that were not unfolded (a hand short of its
+                         # corner, coverage < 0.9); 0.92 with max_overhang_px 10 accepts none and
+                         # rejects 27 of 120 unfolded ones (each costs a restart)
   min_physical: 0.0      # fraction of outline edge pixels classified physical (seed 003's "the
                          # physical edges form a square"). Off: the edge models never see a spread
                          # towel, and their share does not tell unfolded (0.37-0.74) from not
@@ -79,13 +77,14 @@ verify:                  # after Unfold, from the frame: done, or release and st
   max_overhang_px: 10    # at most this far outward past the hand's column (null = not checked).
                          # 14 before; 10 accepts none of the 68 not-unfolded spreads of training-
                          # towel seeds 300000-300049 (with min_fill 0.92), 14 accepts 3
-  min_symmetry: 0.90     # IoU of the silhouette with its mirror image about the perpendicular bisector
-                         # of the hands (null = not checked): a towel held by two adjacent corners is
-                         # its own mirror image whatever its sag or taper. On scripted training-towel
-                         # spreads (seeds 300000-300019, hand 0 / 4 / 8 cm off the corner;
-                         # scripts/verify_features.py) unfolded 0.910-0.985, not 0.29-0.905 (the
-                         # 0.905 one has a 11 px overhang); 0.90 with min_fill 0.85 and
-                         # max_overhang_px 10: 0 of 60 falsely accepted, 0 of 20 falsely rejected
+  min_symmetry: null     # IoU of the silhouette with its mirror image about the perpendicular bisector
+                         # of the hands (null = not checked; always measured and recorded). Off: on
+                         # scripted exact-corner training-towel spreads (scripts/verify_spreads.py,
+                         # seeds 300000-300019) unfolded ones measure 0.910-0.985 and hands 4-8 cm
+                         # off the corner 0.29-0.905, but in closed loop (hands within the 4 cm
+                         # success tolerance, not on the corner vertex) unfolded spreads measure
+                         # down to 0.84: 0.90 (with min_fill 0.85) rejected 17 of the 37 unfolded
+                         # spreads of 27 p20 attempts (own, all cloths), against 12 for the default
   max_rejects: 2         # (recover: regrasp) after this many rejected spreads since the last
                          # regrasp, the restart regrasps the lowest point instead of shaking: the
                          # same hanging shape gives the same grasp and the same spread (null = never)
