@@ -25,13 +25,16 @@ def missing(paths) -> str | None:
     return None
 
 
-def records(paths, cloths=None):
+def records(paths, cloths=None, fingerprint=None):
     """The attempts in paths (a cut last line is dropped), each (cloth, method, seed,
-    fingerprint) once; only those of `cloths` when given."""
+    fingerprint) once; only those of `cloths`, and of one run's `fingerprint` (an out dir keeps
+    the records of earlier code versions too), when given."""
     seen = set()
     for p in paths:
         for r in read_jsonl(p):
             if cloths and r.get("cloth") not in cloths:
+                continue
+            if fingerprint and r.get("fingerprint") != fingerprint:
                 continue
             key = (r.get("cloth"), r["method"], r["seed"], r.get("fingerprint"))
             if key not in seen:

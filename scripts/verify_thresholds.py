@@ -22,12 +22,12 @@ from attempt_records import missing, records
 NOTE = re.compile(r"fill ([\d.]+).*physical ([\d.]+).*overhang (-?[\d.]+)/(-?[\d.]+)")
 
 
-def samples(paths, cloths=None) -> list[dict]:
+def samples(paths, cloths=None, fingerprint=None) -> list[dict]:
     """One dict per verify step: method, cloth, seed, fill, physical, overhang (max of both
     hands, px), unfolded, coverage, held. Steps recorded before checks were stored are read
     from the step's note."""
     out = []
-    for r in records(paths, cloths):
+    for r in records(paths, cloths, fingerprint):
         before = None
         for s in r["steps"]:
             if s["phase"] == "verify" and before is not None:
@@ -67,12 +67,13 @@ def main(argv=None) -> int:
     ap.add_argument("--physical", nargs="*", type=float, default=[0.0, 0.5, 0.7])
     ap.add_argument("--overhang", nargs="*", type=float, default=[10.0])
     ap.add_argument("--symmetry", nargs="*", type=float, default=[0.0], help="min_symmetry values (0 = off)")
+    ap.add_argument("--fingerprint", help="only the attempts of this run (attempts.jsonl's fingerprint)")
     ap.add_argument("--list", action="store_true", help="print every sample")
     a = ap.parse_args(argv)
     if err := missing(a.attempts):
         print(err, file=sys.stderr)
         return 2
-    rows = samples(a.attempts, set(a.cloths) if a.cloths else None)
+    rows = samples(a.attempts, set(a.cloths) if a.cloths else None, a.fingerprint)
     if not rows:
         print("error: no verify steps in " + ", ".join(a.attempts), file=sys.stderr)
         return 2
