@@ -25,13 +25,15 @@ setup: $(STAMP)
 # a small training-towel dataset, the edge classifiers trained briefly (DEMO_MINUTES each, two
 # at a time on one thread each: local beside global, then own beside the corner-state classifier
 # and the corner locator, DEMO_STATE_SECONDS each), then evaluate.py on small test sets of cloths
-# a-d (Table 3: DEMO_TEST_CONFIGURATIONS x DEMO_TEST_VIEWS frames each) and DEMO_ATTEMPTS
-# closed-loop attempts per cloth (Tables 1-2), printed marked as reduced-size.
+# a-d (Table 3) and DEMO_ATTEMPTS closed-loop attempts per cloth with DEMO_METHODS of at most
+# DEMO_MAX_STEPS actions each (the protocol: 30) (Tables 1-2), printed marked as reduced-size.
+# DEMO_METHODS='[own,oracle]' adds the oracle (about 4 min more). The briefly trained models make
+# long attempts, and the attempts are most of the demo's time.
 DEMO_MINUTES ?= 2
 DEMO_STATE_SECONDS ?= 60
 DEMO_ATTEMPTS ?= 2
-DEMO_TEST_CONFIGURATIONS ?= 1
-DEMO_TEST_VIEWS ?= 8
+DEMO_METHODS ?= [own]
+DEMO_MAX_STEPS ?= 20
 DEMO = outputs/demo
 DEMO_TRAIN = $(PY) train.py dataset_dir=data/demo_train data=small threads=1 trainer.max_epochs=1000 trainer.max_time=00:00:$(shell printf %02d $(DEMO_MINUTES)):00 callbacks.progress.refresh_rate=50
 DEMO_STATE_TIME = trainer.max_time=00:00:$(shell printf %02d:%02d $$(($(DEMO_STATE_SECONDS) / 60)) $$(($(DEMO_STATE_SECONDS) % 60)))
@@ -49,8 +51,8 @@ demo: $(STAMP)
 	  $(DEMO_TRAIN) model=corner_locator $(DEMO_STATE_TIME) hydra.run.dir=$(DEMO)/corner_locator > $(DEMO)-corner_locator.log 2>&1; } & pb=$$!; \
 	wait $$pa && wait $$pb || { echo "demo training failed: see $(DEMO)-edge_unet.log, $(DEMO)-corner_state.log, $(DEMO)-corner_locator.log"; exit 1; }
 	$(PY) evaluate.py models.local=$(DEMO)/local_patch/model.onnx models.global=$(DEMO)/global_fcn/model.onnx \
-	  models.own=$(DEMO)/edge_unet/model.onnx models.corner_state=$(DEMO)/corner_state/model.onnx models.corner_locator=$(DEMO)/corner_locator/model.onnx validation.dataset_dir=data/demo_train data.configurations=$(DEMO_TEST_CONFIGURATIONS) data.views=$(DEMO_TEST_VIEWS) \
-	  "test_dir='data/demo_test_{cloth}_s1000'" episodes.attempts=$(DEMO_ATTEMPTS) 'episodes.methods=[own,oracle]' \
+	  models.own=$(DEMO)/edge_unet/model.onnx models.corner_state=$(DEMO)/corner_state/model.onnx models.corner_locator=$(DEMO)/corner_locator/model.onnx validation.dataset_dir=data/demo_train data.configurations=2 data.views=4 \
+	  "test_dir='data/demo_test_{cloth}_s1000'" episodes.attempts=$(DEMO_ATTEMPTS) 'episodes.methods=$(DEMO_METHODS)' world.env.max_steps=$(DEMO_MAX_STEPS) \
 	  episodes.reduced=true episodes.resume=false out=$(DEMO)/evaluate
 	@echo "demo results: $(DEMO)/evaluate (table3.txt, tables12.txt, episodes_strip.png, unfolding_success.png)"
 
