@@ -19,6 +19,7 @@ from omegaconf import OmegaConf
 
 from clothsim.configs import compose
 from unfolding.policy import overhang_px, rect_fill, symmetry
+from verify_thresholds import judge
 
 
 def load(path):
@@ -27,7 +28,7 @@ def load(path):
     rows = []
     for i, m in enumerate(z["meta"]):
         r = dict(zip(cols, m.tolist()))
-        r["file"], r["i"] = path, i
+        r["file"], r["i"], r["unfolded"] = path, i, bool(r["unfolded"])
         if f"mask{i}" in z:
             y0, x0 = z[f"origin{i}"]
             crop = z[f"mask{i}"]
@@ -41,7 +42,7 @@ def load(path):
 
 def measure(r, corner_rows):
     if r["mask"] is None:
-        return {"fill": 0.0, "symmetry": 0.0, "overhang": np.inf}
+        return {"fill": 0.0, "symmetry": 0.0, "overhang": np.inf, "physical": 1.0}
     m = r["mask"].astype(bool)
     # pad so that mirrored pixels (and the grippers, above the crop) stay in the frame
     p = int(max(m.shape) + 10)
@@ -49,7 +50,7 @@ def measure(r, corner_rows):
     big[p:p + m.shape[0], p:p + m.shape[1]] = m
     gu, gv = r["gu"] + p, r["gv"] + p
     return {"fill": rect_fill(big), "symmetry": symmetry(big, gu, gv),
-            "overhang": max(overhang_px(big, gu, gv, corner_rows))}
+            "overhang": max(overhang_px(big, gu, gv, corner_rows)), "physical": 1.0}
 
 
 def main():
@@ -83,9 +84,7 @@ def main():
             print(f"  {name:6s} " + "  ".join(cells))
         print("  min_fill min_symmetry max_overhang: false accepts / false rejects")
         for fl, sy, ov in itertools.product(a.fill, a.symmetry, a.overhang):
-            acc = [r["fill"] >= fl and r["symmetry"] >= sy and r["overhang"] <= ov for r in rows]
-            fa = sum(bool(x and not r["unfolded"]) for x, r in zip(acc, rows))
-            fr = sum(bool((not x) and r["unfolded"]) for x, r in zip(acc, rows))
+            fa, fr = judge(rows, fl, 0.0, ov, sy)
             print(f"  {fl:.2f} {sy:.2f} {ov:4.0f}: {fa:3d} / {fr:3d}")
 
 
