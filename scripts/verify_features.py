@@ -59,6 +59,9 @@ def main():
     ap.add_argument("--fill", type=float, nargs="+", default=[0.8, 0.85, 0.88, 0.9, 0.92])
     ap.add_argument("--symmetry", type=float, nargs="+", default=[0.0, 0.85, 0.88, 0.9, 0.92, 0.94])
     ap.add_argument("--overhang", type=float, nargs="+", default=[10.0])
+    ap.add_argument("--taper", nargs="*", type=float, default=[],
+                    help="taper branches as pairs: min_fill min_symmetry [...] (none = no taper branch)")
+    ap.add_argument("--pool", action="store_true", help="score all files' spreads as one set")
     ap.add_argument("--show", action="store_true", help="print every spread's values")
     a = ap.parse_args()
     v = OmegaConf.to_container(compose("evaluate", []), resolve=True)["policy"]["verify"]
@@ -72,6 +75,9 @@ def main():
             for r in rows:
                 print(f"{cloth} {int(r['seed'])} {int(r['offset']):+d} unfolded {int(r['unfolded'])} cov "
                       f"{r['coverage']:.3f} fill {r['fill']:.3f} sym {r['symmetry']:.3f} over {r['overhang']:.0f}")
+    if a.pool:
+        data = [(" + ".join(f for f, _, _ in data), ",".join(sorted({c for _, c, _ in data})),
+                 [r for _, _, rows in data for r in rows])]
     for f, cloth, rows in data:
         pos = [r for r in rows if r["unfolded"]]
         neg = [r for r in rows if not r["unfolded"]]
@@ -82,10 +88,12 @@ def main():
                 for lab, rr in (("unf", pos), ("not", neg)):
                     cells.append(f"{key} {lab} {np.quantile([r[key] for r in rr], q):.3f}" if rr else f"{key} {lab} -")
             print(f"  {name:6s} " + "  ".join(cells))
-        print("  min_fill min_symmetry max_overhang: false accepts / false rejects")
-        for fl, sy, ov in itertools.product(a.fill, a.symmetry, a.overhang):
-            fa, fr = judge(rows, fl, 0.0, ov, sy)
-            print(f"  {fl:.2f} {sy:.2f} {ov:4.0f}: {fa:3d} / {fr:3d}")
+        tapers = [None] + [tuple(a.taper[i:i + 2]) for i in range(0, len(a.taper) - 1, 2)]
+        print("  min_fill min_symmetry max_overhang taper: false accepts / false rejects")
+        for fl, sy, ov, tp in itertools.product(a.fill, a.symmetry, a.overhang, tapers):
+            fa, fr = judge(rows, fl, 0.0, ov, sy, tp)
+            tps = "-" if tp is None else f"{tp[0]:.2f}/{tp[1]:.2f}"
+            print(f"  {fl:.2f} {sy:.2f} {ov:4.0f} {tps:>9}: {fa:3d} / {fr:3d}")
 
 
 if __name__ == "__main__":

@@ -17,7 +17,9 @@ import itertools
 import re
 import sys
 
+import unfolding  # noqa: F401  (import-order guard)
 from attempt_records import missing, records
+from unfolding.policy import shape_ok
 
 NOTE = re.compile(r"fill ([\d.]+).*physical ([\d.]+).*overhang (-?[\d.]+)/(-?[\d.]+)")
 
@@ -48,12 +50,14 @@ def samples(paths, cloths=None, fingerprint=None) -> list[dict]:
     return out
 
 
-def judge(rows, min_fill, min_physical, max_overhang, min_symmetry=0.0):
-    """False accepts and false rejects; a step recorded before symmetry was measured fails any
-    min_symmetry > 0."""
-    acc = [r["fill"] >= min_fill and r["physical"] >= min_physical and
-           (max_overhang is None or r["overhang"] <= max_overhang) and
-           (min_symmetry <= 0 or r["symmetry"] >= min_symmetry) for r in rows]
+def judge(rows, min_fill, min_physical, max_overhang, min_symmetry=0.0, taper=None):
+    """False accepts and false rejects under policy.verify's rule (policy.shape_ok); taper:
+    (min_fill, min_symmetry) of its taper branch or None. A step recorded before symmetry was
+    measured fails any symmetry threshold > 0."""
+    tp = None if taper is None else {"min_fill": taper[0], "min_symmetry": taper[1]}
+    acc = [shape_ok(r["fill"], r["symmetry"], min_fill, min_symmetry if min_symmetry > 0 else None, tp)
+           and r["physical"] >= min_physical and (max_overhang is None or r["overhang"] <= max_overhang)
+           for r in rows]
     fa = sum(a and not r["unfolded"] for a, r in zip(acc, rows))
     fr = sum((not a) and r["unfolded"] for a, r in zip(acc, rows))
     return fa, fr
@@ -67,6 +71,9 @@ def main(argv=None) -> int:
     ap.add_argument("--physical", nargs="*", type=float, default=[0.0, 0.5, 0.7])
     ap.add_argument("--overhang", nargs="*", type=float, default=[10.0])
     ap.add_argument("--symmetry", nargs="*", type=float, default=[0.0], help="min_symmetry values (0 = off)")
+    ap.add_argument("--taper", nargs="*", type=float, default=[],
+                    help="taper branches as pairs: min_fill min_symmetry [min_fill min_symmetry ...] "
+                         "(each tried with every other setting; none = no taper branch)")
     ap.add_argument("--fingerprint", help="only the attempts of this run (attempts.jsonl's fingerprint)")
     ap.add_argument("--list", action="store_true", help="print every sample")
     a = ap.parse_args(argv)
@@ -87,10 +94,16 @@ def main(argv=None) -> int:
                   f"over {r['overhang']:5.1f}  unfolded {int(r['unfolded'])} cov {r['coverage']:.3f} held {r['held']}")
     if any(s > 0 for s in a.symmetry) and (n := sum(r["symmetry"] != r["symmetry"] for r in rows)):
         print(f"note: {n} steps were recorded before symmetry was measured; min_sym > 0 rejects them")
-    print(f"{'min_fill':>8} {'min_phys':>8} {'max_over':>8} {'min_sym':>8} {'false accept':>12} {'false reject':>12}")
-    for f, ph, o, sy in itertools.product(a.fill, a.physical, a.overhang, a.symmetry):
-        fa, fr = judge(rows, f, ph, o, sy)
-        print(f"{f:8.2f} {ph:8.2f} {o:8.1f} {sy:8.2f} {fa:6d} / {len(rows) - pos:<4d} {fr:6d} / {pos:<4d}")
+    if len(a.taper) % 2:
+        print("error: --taper takes pairs (min_fill min_symmetry)", file=sys.stderr)
+        return 2
+    tapers = [None] + [tuple(a.taper[i:i + 2]) for i in range(0, len(a.taper), 2)]
+    print(f"{'min_fill':>8} {'min_phys':>8} {'max_over':>8} {'min_sym':>8} {'taper':>11} {'false accept':>12} "
+          f"{'false reject':>12}")
+    for f, ph, o, sy, tp in itertools.product(a.fill, a.physical, a.overhang, a.symmetry, tapers):
+        fa, fr = judge(rows, f, ph, o, sy, tp)
+        tps = "-" if tp is None else f"{tp[0]:.2f}/{tp[1]:.2f}"
+        print(f"{f:8.2f} {ph:8.2f} {o:8.1f} {sy:8.2f} {tps:>11} {fa:6d} / {len(rows) - pos:<4d} {fr:6d} / {pos:<4d}")
     return 0
 
 

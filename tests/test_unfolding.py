@@ -419,14 +419,19 @@ def test_verify_threshold_sweep_counts_false_accepts_and_rejects(tmp_path):
     f = tmp_path / "attempts.jsonl"
     f.write_text("".join(json.dumps(r) + "\n" for r in recs))
     r = subprocess.run([sys.executable, "scripts/verify_thresholds.py", str(f), "--fill", "0.85", "0.9",
-                        "--physical", "0", "0.5", "--overhang", "14", "--symmetry", "0", "0.9"],
+                        "--physical", "0", "0.5", "--overhang", "14", "--symmetry", "0", "0.9",
+                        "--taper", "0.85", "0.75"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     lines = r.stdout.splitlines()
     assert lines[0].startswith("3 verify steps (2 unfolded, 1 not)")
     assert "2 steps were recorded before symmetry was measured" in lines[1]
-    got = {tuple(float(v) for v in ln.split()[:4]): (int(ln.split()[4]), int(ln.split()[7]))
+    got = {tuple(float(v) for v in ln.split()[:4]) + (ln.split()[4],): (int(ln.split()[5]), int(ln.split()[8]))
            for ln in lines[3:]}
+    taper = {k[:4]: v for k, v in got.items() if k[4] == "0.85/0.75"}
+    got = {k[:4]: v for k, v in got.items() if k[4] == "-"}
+    # the taper branch (fill >= 0.85 with symmetry >= 0.75) accepts seed 1's first spread at min_fill 0.9
+    assert taper[(0.9, 0.0, 14.0, 0.0)] == (1, 1) and got[(0.9, 0.0, 14.0, 0.0)] == (0, 1)
     # fill 0.85: seed 1's first spread passes (false accept); its second hangs 20 px past a hand
     assert got[(0.85, 0.0, 14.0, 0.0)] == (1, 1)
     assert got[(0.9, 0.0, 14.0, 0.0)] == (0, 1)
@@ -625,6 +630,25 @@ def test_symmetry_ignores_taper_and_tilt_but_sees_a_hand_off_its_corner():
     (u0, v0), (u1, v1) = R(40, 20), R(120, 20)
     assert symmetry(tilted, np.array([u0, u1]), np.array([v0, v1])) > 0.95
     assert symmetry(rect, np.array([80.0, 80.0]), gv) == 0.0       # one point: no bisector
+
+
+def test_shape_rule_taper_branch_accepts_a_symmetric_taper_but_not_a_cut_corner():
+    """policy.shape_ok: a soft cloth's taper fails min_fill; the taper branch (lower fill, stricter
+    symmetry) accepts it, and still rejects a corner folded away under one hand at the same fill."""
+    from unfolding.policy import rect_fill, shape_ok, symmetry
+
+    gu, gv = np.array([40.0, 120.0]), np.array([20.0, 20.0])
+    taper = _quad_mask([(40, 20), (120, 20), (108, 100), (52, 100)])
+    cut = _quad_mask([(40, 20), (120, 20), (120, 100), (80, 100), (40, 50)])
+    ft, st = rect_fill(taper), symmetry(taper, gu, gv)
+    fc, sc = rect_fill(cut), symmetry(cut, gu, gv)
+    assert ft < 0.92 and fc < 0.92 and st > 0.95 and sc < 0.9
+    branch = {"min_fill": min(ft, fc) - 0.01, "min_symmetry": 0.93}
+    assert not shape_ok(ft, st, 0.92, None, None)
+    assert shape_ok(ft, st, 0.92, None, branch)
+    assert not shape_ok(fc, sc, 0.92, None, branch)
+    # the main rule's own symmetry floor (min_symmetry) rejects an asymmetric spread that fills its box
+    assert shape_ok(0.95, sc, 0.92, None, branch) and not shape_ok(0.95, sc, 0.92, 0.9, branch)
 
 
 def test_verify_rejects_an_asymmetric_spread_only_when_min_symmetry_is_set(world, eval_cfg):

@@ -85,6 +85,8 @@ verify:                  # after Unfold, from the frame: done, or release and st
                          # success tolerance, not on the corner vertex) unfolded spreads measure
                          # down to 0.84: 0.90 (with min_fill 0.85) rejected 17 of the 37 unfolded
                          # spreads of 27 p20 attempts (own, all cloths), against 12 for the default
+  taper: null            # {min_fill, min_symmetry}: a second shape rule for soft cloths, which taper
+                         # below the hands and fill their rectangle less; null = none
   max_rejects: 2         # (recover: regrasp) after this many rejected spreads since the last
                          # regrasp, the restart regrasps the lowest point instead of shaking: the
                          # same hanging shape gives the same grasp and the same spread (null = never)

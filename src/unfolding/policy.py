@@ -118,6 +118,15 @@ def overhang_px(mask: np.ndarray, gu, gv, corner_rows: int) -> list[float]:
     return over
 
 
+def shape_ok(fill: float, sym: float, min_fill: float, min_symmetry: float | None, taper: dict | None) -> bool:
+    """policy.verify's shape rule: the silhouette fills its rectangle (min_fill) and is its mirror
+    image (min_symmetry, None = not checked); or, for a soft cloth that tapers below the hands and so
+    fills its rectangle less, a lower fill with a stricter symmetry (taper, None = no such branch)."""
+    if fill >= float(min_fill) and (min_symmetry is None or sym >= float(min_symmetry)):
+        return True
+    return bool(taper) and fill >= float(taper["min_fill"]) and sym >= float(taper["min_symmetry"])
+
+
 def keep_pulling(area: float, last_area: float | None, pulls: int, cfg: dict) -> bool:
     """policy.tension's rule: pull again unless max_pulls were made or the last pull grew the
     area (from last_area to area) by less than min_gain; the first pull is always made."""
@@ -472,9 +481,9 @@ class FoldingPolicy:
                         note=note)
 
     def verify(self, obs, edges, z_ee) -> tuple[bool, str, dict]:
-        """From the frame: is the cloth spread between the two hands? Its silhouette must be its
-        own mirror image about the hands' bisector (min_symmetry), fill its minimum-area
-        rectangle, no flap may hang outward past a hand, and (min_physical > 0) its outline must
+        """From the frame: is the cloth spread between the two hands? Its silhouette must fill its
+        minimum-area rectangle and be its own mirror image about the hands' bisector (shape_ok),
+        no flap may hang outward past a hand, and (min_physical > 0) its outline must
         be mostly hem (physical edge pixels; skipped when edges is None).
         Returns (done, why, the measured values)."""
         v = self.cfg["verify"]
@@ -491,10 +500,12 @@ class FoldingPolicy:
             on = outline_band(contour, mask.shape, self.cfg["corners"]["contour_px"])[rows, cols]
             phys = float((prob[on] > self.cfg["corners"]["threshold"]).mean()) if on.any() else 0.0
         over = overhang_px(mask, gu, gv, int(v["corner_rows_px"]))
-        lim, min_sym = v.get("max_overhang_px"), v["min_symmetry"]
-        ok = (fill >= v["min_fill"] and phys >= v["min_physical"] and (lim is None or max(over) <= float(lim))
-              and (min_sym is None or sym >= float(min_sym)))
+        lim, min_sym, taper = v.get("max_overhang_px"), v["min_symmetry"], v.get("taper")
+        shape = shape_ok(fill, sym, v["min_fill"], min_sym, taper)
+        ok = shape and phys >= v["min_physical"] and (lim is None or max(over) <= float(lim))
         checks = {"fill": round(fill, 4), "physical": round(phys, 4), "overhang_px": [round(o, 1) for o in over],
                   "symmetry": round(sym, 4)}
-        return ok, (f"fill {fill:.2f} (>= {v['min_fill']}), outline physical {phys:.2f} (>= {v['min_physical']}), "
-                    f"overhang {over[0]:.0f}/{over[1]:.0f} px (<= {lim}), symmetry {sym:.2f} (>= {min_sym})"), checks
+        alt = "" if not taper else f" or fill >= {taper['min_fill']} with symmetry >= {taper['min_symmetry']}"
+        return ok, (f"fill {fill:.2f} (>= {v['min_fill']}), symmetry {sym:.2f} (>= {min_sym}){alt}, outline "
+                    f"physical {phys:.2f} (>= {v['min_physical']}), overhang {over[0]:.0f}/{over[1]:.0f} px "
+                    f"(<= {lim})"), checks
