@@ -656,7 +656,7 @@ def test_verify_rejects_an_asymmetric_spread_only_when_min_symmetry_is_set(world
     w, cfg = world
     obs, edges, _, _ = _frame(w, cfg, _diamond(w))
     pc = eval_cfg["policy"]
-    pc["verify"].update(min_fill=0.0, max_overhang_px=None, min_symmetry=None)
+    pc["verify"].update(min_fill=0.0, max_overhang_px=None, min_symmetry=None, taper=None)
     pol = FoldingPolicy(pc, cfg["world"]["labels"]["gamma"])
     from edgenet.pipeline import z_ee_from
 

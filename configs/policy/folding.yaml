@@ -77,16 +77,20 @@ verify:                  # after Unfold, from the frame: done, or release and st
   max_overhang_px: 10    # at most this far outward past the hand's column (null = not checked).
                          # 14 before; 10 accepts none of the 68 not-unfolded spreads of training-
                          # towel seeds 300000-300049 (with min_fill 0.92), 14 accepts 3
-  min_symmetry: null     # IoU of the silhouette with its mirror image about the perpendicular bisector
-                         # of the hands (null = not checked; always measured and recorded). Off: on
-                         # scripted exact-corner training-towel spreads (scripts/verify_spreads.py,
-                         # seeds 300000-300019) unfolded ones measure 0.910-0.985 and hands 4-8 cm
-                         # off the corner 0.29-0.905, but in closed loop (hands within the 4 cm
-                         # success tolerance, not on the corner vertex) unfolded spreads measure
-                         # down to 0.84: 0.90 (with min_fill 0.85) rejected 17 of the 37 unfolded
-                         # spreads of 27 p20 attempts (own, all cloths), against 12 for the default
-  taper: null            # {min_fill, min_symmetry}: a second shape rule for soft cloths, which taper
-                         # below the hands and fill their rectangle less; null = none
+  min_symmetry: 0.78     # IoU of the silhouette with its mirror image about the perpendicular bisector
+                         # of the hands (null = not checked). A towel held by two adjacent corners is
+                         # its own mirror image whatever its sag or taper. Chosen on scripted training-
+                         # towel spreads only (scripts/verify_spreads.py, seeds 300000-300019, the
+                         # free hand on the corner or 1, 2, 4 vertices = 2.1, 4.2, 8.3 cm off it;
+                         # scripts/verify_features.py --pool): the highest that rejects no spread with
+                         # a hand on or 1 vertex off its corner (0.787-0.985) but one twisted spread
+                         # (0.44) that max_overhang_px rejects anyway
+  taper:                 # a second shape rule for soft cloths, which taper below the hands and so fill
+    min_fill: 0.85       # their rectangle less (null = none). min_symmetry 0.90: above every scripted
+    min_symmetry: 0.90   # training-towel spread with a hand 4.2 cm or more off its corner (<= 0.905
+                         # with fill >= 0.85 and overhang <= 10 px: none accepted). With the main rule:
+                         # 4 false accepts (all 4.2 cm off) and 4 false rejects of 120 spreads, against
+                         # 10 / 6 for fill 0.92 alone
   max_rejects: 2         # (recover: regrasp) after this many rejected spreads since the last
                          # regrasp, the restart regrasps the lowest point instead of shaking: the
                          # same hanging shape gives the same grasp and the same spread (null = never)
