@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 
 import unfolding  # noqa: F401  (import-order guard)
-from edgenet.datamodule import scale_relief
+from edgenet.datamodule import input_edges, scale_relief
 from edgenet.frames import NONPHYSICAL, PHYSICAL, load_frames
 from edgenet.preprocess import cloth_box, crop, edges, normalise
 from edgenet.runtime import OnnxPerception
@@ -41,8 +41,7 @@ def zoomed_own(pipe, depth, z_ee, s: float):
     H, W = xb.shape
     xs = scale_relief(cv2.resize(xb, (round(W * s), round(H * s)), interpolation=cv2.INTER_NEAREST), s,
                       pp.background)
-    u8 = np.where(xs == pp.background, 0, np.clip((xs + 1.0) / 2.0 * 254.0 + 1.0, 1, 255)).astype(np.uint8)
-    vs = cv2.Canny(u8, pp.canny_low, pp.canny_high, apertureSize=pp.canny_aperture) > 0
+    vs = input_edges(xs, pp)
     p = pipe._own(xs, vs.astype(np.float32))
     _, idx = cv2.distanceTransformWithLabels((~vs).astype(np.uint8), cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_PIXEL)
     lut = np.zeros(int(idx.max()) + 1, np.float32)

@@ -32,12 +32,17 @@ def scale_relief(x: np.ndarray, s: float, background: float) -> np.ndarray:
     return np.where(x == background, background, np.clip(x * s, -1.0, 1.0)).astype(np.float32)
 
 
+def input_edges(x: np.ndarray, pp: Preprocess) -> np.ndarray:
+    """V_d from Canny on a (resized) network input, as inference would compute it on the frame."""
+    u8 = np.where(x == pp.background, 0, np.clip((x + 1.0) / 2.0 * 254.0 + 1.0, 1, 255)).astype(np.uint8)
+    return cv2.Canny(u8, pp.canny_low, pp.canny_high, apertureSize=pp.canny_aperture) > 0
+
+
 def relabel_edges(x: np.ndarray, labels: np.ndarray, pp: Preprocess, radius: float) -> np.ndarray:
     """After resizing a crop: V_d from Canny on the resized input (as inference would compute it)
     and each new edge pixel labelled with the class of the nearest old labelled pixel within
     `radius` px (0 = not an edge / ignored)."""
-    u8 = np.where(x == pp.background, 0, np.clip((x + 1.0) / 2.0 * 254.0 + 1.0, 1, 255)).astype(np.uint8)
-    vd = cv2.Canny(u8, pp.canny_low, pp.canny_high, apertureSize=pp.canny_aperture) > 0
+    vd = input_edges(x, pp)
     lab = labels > 0
     if not lab.any() or not vd.any():
         return np.zeros_like(labels)
