@@ -649,6 +649,18 @@ def test_shape_rule_taper_branch_accepts_a_symmetric_taper_but_not_a_cut_corner(
     assert not shape_ok(fc, sc, 0.92, None, branch)
     # the main rule's own symmetry floor (min_symmetry) rejects an asymmetric spread that fills its box
     assert shape_ok(0.95, sc, 0.92, None, branch) and not shape_ok(0.95, sc, 0.92, 0.9, branch)
+    # a taper rule that lacks a threshold is a clear error, here and when the policy is built
+    with pytest.raises(ValueError, match="policy.verify.taper.*min_symmetry"):
+        shape_ok(0.95, sc, 0.92, None, {"min_fill": 0.85})
+
+
+def test_policy_rejects_a_taper_rule_without_its_thresholds(eval_cfg):
+    from unfolding.policy import FoldingPolicy
+
+    pc = eval_cfg["policy"]
+    pc["verify"]["taper"] = {"min_fill": 0.85}
+    with pytest.raises(ValueError, match="policy.verify.taper"):
+        FoldingPolicy(pc, eval_cfg["world"]["labels"]["gamma"])
 
 
 def test_verify_rejects_an_asymmetric_spread_only_when_min_symmetry_is_set(world, eval_cfg):

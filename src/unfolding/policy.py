@@ -118,10 +118,19 @@ def overhang_px(mask: np.ndarray, gu, gv, corner_rows: int) -> list[float]:
     return over
 
 
+def check_taper(taper) -> None:
+    """policy.verify.taper is null or names both of its thresholds (a clear error, not a KeyError
+    after the first Unfold)."""
+    if taper is not None and not (isinstance(taper, dict) and {"min_fill", "min_symmetry"} <= set(taper)):
+        raise ValueError(f"policy.verify.taper must be null or a mapping with min_fill and min_symmetry, "
+                         f"got {taper!r}")
+
+
 def shape_ok(fill: float, sym: float, min_fill: float, min_symmetry: float | None, taper: dict | None) -> bool:
     """policy.verify's shape rule: the silhouette fills its rectangle (min_fill) and is its mirror
     image (min_symmetry, None = not checked); or, for a soft cloth that tapers below the hands and so
     fills its rectangle less, a lower fill with a stricter symmetry (taper, None = no such branch)."""
+    check_taper(taper)
     if fill >= float(min_fill) and (min_symmetry is None or sym >= float(min_symmetry)):
         return True
     return bool(taper) and fill >= float(taper["min_fill"]) and sym >= float(taper["min_symmetry"])
@@ -153,6 +162,7 @@ class FoldingPolicy:
 
     def __init__(self, cfg: dict, gamma: float, state_model=None, locator=None):
         self.cfg, self.gamma = cfg, float(gamma)
+        check_taper(cfg["verify"].get("taper"))
         self.state_model = state_model
         self.locator = locator
         self.reset()
