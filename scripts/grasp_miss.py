@@ -9,6 +9,9 @@ where the nearest free corner adjacent to the held one is, and this splits the a
           still swinging).
 So a miss with a small img but a large near is a depth (layer) error, a large img an image aim
 error. Scoring only: the mesh never steers.
+With --follow-edge, each Follow-Edge that the analysis chose is scored too: the material distance
+(m) of the slide's pinches to the nearest free corner adjacent to the held one (first pinch,
+closest, last) and what the hand holds after the slide.
 With --depth-rules, each grasp is also replayed in thought with other depth rules for the target
 (policy.grasp.depth_percentile : depth_window_px): the world's own vertex pick on the cloth as it
 hangs before the grasp, scored as the world scores a held corner (the gripper does not touch the
@@ -45,6 +48,31 @@ def _recording_pick(self, point):
     return _pick(self, point)
 
 
+_SLIDE: list = []
+_attach = Robot._attach
+
+
+def _recording_attach(self, arm, verts):
+    """The world's attach, recording each pinch of a slide (Follow-Edge re-pinches as it goes)."""
+    _SLIDE.append(np.asarray(verts, int).copy())
+    return _attach(self, arm, verts)
+
+
+def follow_row(env, dec, gt, info_after, cloth: str, seed: int) -> dict:
+    """A Follow-Edge's pinches against the nearest free corner adjacent to the held one."""
+    free = int(np.asarray(dec.action["arm"]).item())
+    uv, corners = env.world.scene.uv, np.asarray(gt["corners"])
+    hc = gt["outcome"]["held_corners"][1 - free]
+    cand = [(hc + 1) % 4, (hc + 3) % 4] if hc >= 0 else list(range(4))
+    d = [min(float(np.linalg.norm(uv[v] - uv[corners[k]], axis=1).min()) for k in cand) for v in _SLIDE if len(v)]
+    h = info_after.get("ground_truth", {}).get("outcome", {}).get("held_corners", [-1, -1])[free]
+    return {"cloth": cloth, "seed": seed, "true": STATE_NAMES[int(gt[dec.side]["state"])],
+            "pred": STATE_NAMES[int(dec.analysis[dec.side].state)], "pinches": len(d),
+            "first_m": round(d[0], 4) if d else None, "closest_m": round(min(d), 4) if d else None,
+            "last_m": round(d[-1], 4) if d else None, "held_corner": h >= 0 if info_after["ok"] else None,
+            "message": info_after["message"], "note": dec.note}
+
+
 def replay(env, ctl, dec, obs, rules) -> dict:
     """{rule: held a corner} for the grasp dec, had its target's depth come from each rule."""
     from clothsim.scoring import held_corners
@@ -66,7 +94,8 @@ def replay(env, ctl, dec, obs, rules) -> dict:
     return out
 
 
-def grasp_rows(env, ctl, seed: int, cloth: str, rules=()) -> list[dict]:
+def grasp_rows(env, ctl, seed: int, cloth: str, rules=(), follows=None) -> list[dict]:
+    """Grasp rows; with a list `follows`, Follow-Edge rows are appended to it."""
     oracle = ctl.method == "oracle"
     obs, info = env.reset(seed=seed)
     ctl.reset()
@@ -106,7 +135,12 @@ def grasp_rows(env, ctl, seed: int, cloth: str, rules=()) -> list[dict]:
             if rules:
                 row.update({f"rule {k}": v for k, v in replay(env, ctl, dec, obs, rules).items()})
         _AT_PICK.clear()
+        _SLIDE.clear()
+        follow = follows is not None and dec.phase == "analyse" and dec.name == "follow_edge" and dec.side
+        gt_before = info["ground_truth"]
         obs, _, term, trunc, info = env.step(dec.action)
+        if follow:
+            follows.append(follow_row(env, dec, gt_before, info, cloth, seed))
         if row is not None and "verts" in _AT_PICK:
             row["moved_m"] = round(float(np.linalg.norm(_AT_PICK["verts"][corners[k]] - cv)), 4)
         if row is not None:
@@ -130,6 +164,7 @@ def main(argv=None) -> int:
     ap.add_argument("--method", default="oracle")
     ap.add_argument("--csv", default=None)
     ap.add_argument("--depth-rules", default="", help="percentile:window_px,... to replay each grasp with")
+    ap.add_argument("--follow-edge", action="store_true", help="also score each Follow-Edge's slide")
     ap.add_argument("overrides", nargs="*", help="evaluate config overrides, e.g. policy.grasp.push_in=0.0")
     a = ap.parse_args(argv)
     cfg = OmegaConf.to_container(compose("evaluate", a.overrides), resolve=True)
@@ -141,10 +176,12 @@ def main(argv=None) -> int:
                    oracle_labels=True)
     ctl = (OracleController if a.method == "oracle" else Controller).from_config(cfg, a.method)
     Robot._pick_vertices = _recording_pick
+    Robot._attach = _recording_attach
+    follows = [] if a.follow_edge else None
     rules = [(float(p), int(w)) for p, w in (r.split(":") for r in a.depth_rules.split(",") if r)]
     rows = []
     for s in seeds(a.seeds):
-        r = grasp_rows(env, ctl, s, a.cloth, rules)
+        r = grasp_rows(env, ctl, s, a.cloth, rules, follows)
         rows += r
         for x in r:
             print(f"{s} {x['true']:>16} pred {x['pred']:>16} img {x['img_px']:5.1f}px {x['img_m']:.3f}m "
@@ -164,6 +201,15 @@ def main(argv=None) -> int:
         for st in sorted({x["true"] for x in ok}):
             g = [x for x in ok if x["true"] == st]
             print(f"{k}: {st}: {sum(x[k] for x in g)} of {len(g)} would hold a corner")
+    for x in follows or []:
+        print(f"follow-edge {x['seed']} {x['true']:>16} pred {x['pred']:>16} pinches {x['pinches']:2d} "
+              f"first {x['first_m']} closest {x['closest_m']} last {x['last_m']} m held corner {x['held_corner']}")
+    if follows:
+        right = [x for x in follows if x["true"] == x["pred"]]
+        print(f"follow-edge: {len(follows)} slides ({len(right)} on a state read right), "
+              f"{sum(bool(x['held_corner']) for x in follows)} ended holding a corner "
+              f"({sum(bool(x['held_corner']) for x in right)} of those read right); median closest "
+              f"{float(np.median([x['closest_m'] for x in follows if x['closest_m'] is not None])):.3f} m")
     if a.csv:
         with open(a.csv, "w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else ["cloth"])
