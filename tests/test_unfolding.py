@@ -678,3 +678,42 @@ def test_verify_rejects_an_asymmetric_spread_only_when_min_symmetry_is_set(world
     pc["verify"]["min_symmetry"] = min(checks["symmetry"] + 0.01, 1.0)
     ok2, why, _ = FoldingPolicy(pc, cfg["world"]["labels"]["gamma"]).verify(obs, None, z_ee)
     assert not ok2 and "symmetry" in why
+
+
+def test_visible_corner_depth_rule_takes_the_flap_in_front(eval_cfg):
+    """grasp.depth_percentile_visible: a forward fold's corner lies on a flap in front of the
+    sheet; where the flap fills less than a quarter of the depth window, the default percentile
+    (25) reads the sheet behind, and 0 reads the flap. Real corners keep depth_percentile."""
+    from unfolding.policy import FoldingPolicy
+
+    pc = eval_cfg["policy"]
+    w = int(pc["grasp"]["depth_window_px"])
+    depth = np.zeros((60, 80), np.float32)
+    depth[10:50, 10:70] = 0.86                      # the sheet
+    r, c = 30, 40
+    depth[r - w:r, c + 1:c + w + 1] = 0.62          # a flap's tip: the upper-right corner of the window
+    mask = depth > 0
+    assert (depth[r - w:r + w + 1, c - w:c + w + 1] == 0.62).mean() < pc["grasp"]["depth_percentile"] / 100
+    obs = {"depth": depth, "intrinsics": np.array([[365.5, 0, 40], [0, 365.5, 30], [0, 0, 1]], np.float32),
+           "extrinsics": np.eye(4, dtype=np.float32)}
+    pol = FoldingPolicy(pc, eval_cfg["world"]["labels"]["gamma"])
+    push = float(pc["grasp"]["push_in"])
+    assert pol.to_world((c, r), obs, mask)[2] == pytest.approx(0.86 + push, abs=1e-3)
+    assert pol.to_world((c, r), obs, mask, 0)[2] == pytest.approx(0.62 + push, abs=1e-3)
+
+
+@pytest.mark.parametrize("state,expect", [(FORWARD_VISIBLE, 0.0), (REAL_CORNER, None)])
+def test_visible_corner_grasp_uses_its_depth_rule(world, eval_cfg, monkeypatch, state, expect):
+    w, cfg = world
+    obs, edges, _, _ = _frame(w, cfg, _diamond(w))
+    pcfg = dict(eval_cfg["policy"], grasp=dict(eval_cfg["policy"]["grasp"], depth_percentile_visible=0.0),
+                locator={"states": ["forward_visible"], "min_presence": 0.5})
+    gamma = cfg["world"]["labels"]["gamma"]
+    rr, cc = np.nonzero(FoldingPolicy(pcfg, gamma, _StubStates(state)).act(obs, edges).analysis["mask"])
+    inner = (int(np.median(cc)), int(np.median(rr)))     # a target on the cloth for the visible corner
+    seen = []
+    to_world = FoldingPolicy.to_world
+    monkeypatch.setattr(FoldingPolicy, "to_world",
+                        lambda self, px, o, m, percentile=None: seen.append(percentile) or to_world(self, px, o, m, percentile))
+    d = FoldingPolicy(pcfg, gamma, _StubStates(state), _StubLocator({"left": (inner, 0.9), "right": (inner, 0.9)})).act(obs, edges)
+    assert d.name == "grasp" and seen == [expect], (d.name, seen)

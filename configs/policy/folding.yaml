@@ -43,6 +43,11 @@ locator:                 # (pattern: learned) the corner to grasp from the corne
 grasp:
   depth_window_px: 3     # depth of the target: a low percentile of the cloth pixels within this
   depth_percentile: 25   # radius (the silhouette's flying pixels lie behind the cloth)
+  depth_percentile_visible: null  # the same for a corner read as folded forward, visible (null =
+                         # depth_percentile). Its corner lies on the flap in front of the sheet, and a
+                         # thin flap can fill less than a quarter of the window: 0 takes the nearest
+                         # layer. Not the default: it was measured on test-cloth grasps only
+                         # (docs/grasp_miss_*.txt; README "Where c's and b's grasps fail")
   push_in: 0.004         # m along the viewing ray: the sensor sees the cloth's front face
   inward_px: 2           # image targets are moved this far toward the cloth's centroid
   max_misses: 3          # grasps in a row that find no cloth (each aims further in) before a Shake

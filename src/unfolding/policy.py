@@ -181,11 +181,13 @@ class FoldingPolicy:
         self.present = None      # the presenting hand's position (where a regrasp puts the new holder)
 
     # --- geometry ------------------------------------------------------------------------------
-    def to_world(self, px, obs, mask) -> np.ndarray:
+    def to_world(self, px, obs, mask, percentile: float | None = None) -> np.ndarray:
         """Image point -> world point: a low percentile of the depth of the cloth pixels around it
-        (flying pixels at the silhouette lie behind the cloth), pushed into
-        the cloth along the viewing ray by push_in (the sensor sees the cloth's front face)."""
+        (flying pixels at the silhouette lie behind the cloth; `percentile`, default
+        grasp.depth_percentile), pushed into the cloth along the viewing ray by push_in (the
+        sensor sees the cloth's front face)."""
         g = self.cfg["grasp"]
+        pct = float(g["depth_percentile"] if percentile is None else percentile)
         depth, K, T = obs["depth"], obs["intrinsics"].astype(float), obs["extrinsics"].astype(float)
         c, r = int(px[0]), int(px[1])
         H, W = depth.shape
@@ -193,7 +195,7 @@ class FoldingPolicy:
         r0, r1, c0, c1 = max(r - w, 0), min(r + w + 1, H), max(c - w, 0), min(c + w + 1, W)
         win, m = depth[r0:r1, c0:c1], mask[r0:r1, c0:c1] & (depth[r0:r1, c0:c1] > 0)
         if m.any():
-            z = float(np.percentile(win[m], float(g["depth_percentile"])))
+            z = float(np.percentile(win[m], pct))
         else:  # nearest cloth pixel
             rr, cc = np.nonzero(mask & (depth > 0))
             k = int(np.argmin((rr - r) ** 2 + (cc - c) ** 2))
@@ -308,7 +310,8 @@ class FoldingPolicy:
         if best.state in (REAL_CORNER, FORWARD_VISIBLE):
             px = self.inward(best.corner, mask, inward)
             self.phase = "grasp_check"
-            return Decision(_action("grasp", F, n_path, target=self.to_world(px, obs, mask)), "grasp", "analyse",
+            pct = g.get("depth_percentile_visible") if best.state == FORWARD_VISIBLE else None
+            return Decision(_action("grasp", F, n_path, target=self.to_world(px, obs, mask, pct)), "grasp", "analyse",
                             a, best.side, [px], best.reason)
         if best.state == FORWARD_HIDDEN:
             path = np.asarray(best.path, float)
