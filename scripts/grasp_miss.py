@@ -137,10 +137,9 @@ def grasp_rows(env, ctl, seed: int, cloth: str, rules=(), follows=None) -> list[
         _AT_PICK.clear()
         _SLIDE.clear()
         follow = follows is not None and dec.phase == "analyse" and dec.name == "follow_edge" and dec.side
-        gt_before = info["ground_truth"]
         obs, _, term, trunc, info = env.step(dec.action)
         if follow:
-            follows.append(follow_row(env, dec, gt_before, info, cloth, seed))
+            follows.append(follow_row(env, dec, gt, info, cloth, seed))
         if row is not None and "verts" in _AT_PICK:
             row["moved_m"] = round(float(np.linalg.norm(_AT_PICK["verts"][corners[k]] - cv)), 4)
         if row is not None:
