@@ -251,3 +251,29 @@ def test_relief_augmentation_scales_only_the_depth_channel():
     assert (f >= 0.5 - 1e-6).all() and (f <= 0.8 + 1e-6).all() and f.std() > 0
     m.hparams.augment["relief"] = None                           # off: the depth is as given
     assert torch.equal(m._augment(x.clone())[0], x)
+
+
+def test_extra_datasets_can_train_only_keeping_the_validation_split(tiny_dataset):  # noqa: F811
+    from clothsim.configs import compose
+    from omegaconf import OmegaConf
+
+    from unfolding.statetrain import CornerStateData
+
+    cfg = compose("train", ["model=corner_state", "model.input.min_window_px=16", "model.input.size=20",
+                            "model.input.min_cloth_px=20"])
+    inp = OmegaConf.to_container(cfg.model.input, resolve=True)
+
+    def split(**kw):
+        dm = CornerStateData(dataset_dir=str(tiny_dataset), input=inp, val_fraction=0.34, progress=False, **kw)
+        dm.setup()
+        return dm.train_ds.tensors[0].numpy(), dm.val_ds.tensors[0].numpy()
+
+    train0, val0 = split()
+    train1, val1 = split(extra_dirs=[str(tiny_dataset)], extra_split=False)
+    np.testing.assert_array_equal(val1, val0)                 # the same held-out frames
+    assert len(train1) == len(train0) + len(train0) + len(val0)   # every extra configuration trains
+    _, val2 = split(extra_dirs=[str(tiny_dataset)], extra_split=True)
+    assert len(val2) == 2 * len(val0)                         # round(0.34 x 6) = 2 configurations of 6
+    with pytest.raises(ValueError, match="extra_split=false"):
+        CornerStateData(dataset_dir=str(tiny_dataset), input=inp, max_configurations=1, progress=False,
+                        extra_dirs=[str(tiny_dataset)], extra_split=False).setup()

@@ -2,6 +2,8 @@
 _target_: unfolding.statetrain.CornerStateData
 dataset_dir: ${dataset_dir}
 extra_dirs: []            # more training-towel datasets, e.g. [data/paper_train_s1]
+extra_split: true         # their configurations join the train/val split; false: they all train and
+                          # the validation configurations are dataset_dir's (scores stay comparable)
 input: ${model.input}
 seed: ${seed}
 val_fraction: 0.2         # of the training towel's configurations (never cloths a-d)

@@ -77,17 +77,20 @@ def val_configurations(cfgs, seed: int, val_fraction: float) -> np.ndarray:
 
 
 class CornerStateData(pl.LightningDataModule):
-    """extra_dirs: more datasets of the training towel (other generation seeds); their
-    configurations join the same split by configuration."""
+    """extra_dirs: more datasets of the training towel (other generation seeds). With
+    extra_split=True their configurations join the same split by configuration; with False they
+    all train, and the validation configurations are dataset_dir's own (as without extra_dirs), so
+    that models trained on more data are scored on the same held-out frames."""
 
     corners = False   # CornerLocatorData: the targets are the free corners' net pixels
 
     def __init__(self, *, dataset_dir: str, input: dict, seed: int = 0, val_fraction: float = 0.2,
-                 batch_size: int = 64, max_configurations=None, progress: bool = True, extra_dirs=()):
+                 batch_size: int = 64, max_configurations=None, progress: bool = True, extra_dirs=(),
+                 extra_split: bool = True):
         super().__init__()
         self.kw = dict(dataset_dir=dataset_dir, input=dict(input), seed=int(seed), val_fraction=float(val_fraction),
                        batch_size=int(batch_size), max_configurations=max_configurations, progress=progress,
-                       extra_dirs=list(extra_dirs or []))
+                       extra_dirs=list(extra_dirs or []), extra_split=bool(extra_split))
         self.train_ds = None
 
     def setup(self, stage=None):
@@ -101,9 +104,10 @@ class CornerStateData(pl.LightningDataModule):
         conf = np.concatenate([p[2] + 100_000 * j for j, p in enumerate(parts)])   # distinct per dataset
         if self.corners:    # the locator's target: corner coordinates instead of the state
             y = np.concatenate([p[3] for p in parts])
-        cfgs = np.unique(conf)
+        cfgs = np.unique(conf if k["extra_split"] else parts[0][2])
         if len(cfgs) < 2:
-            raise ValueError(f"need at least 2 configurations to split train/val, got {len(cfgs)}")
+            raise ValueError(f"need at least 2 configurations to split train/val, got {len(cfgs)}"
+                             + ("" if k["extra_split"] else f" in {k['dataset_dir']} (extra_split=false)"))
         val = np.isin(conf, val_configurations(cfgs, k["seed"], k["val_fraction"]))
         if self.corners:
             log.info("corner-locator samples: train %d / val %d; with a free corner in the window: %d / %d",
