@@ -161,13 +161,13 @@ train-forest-edges: $(STAMP)
 	$(PY) train.py model=forest_edges threads=$(FOREST_THREADS) hydra.run.dir=outputs/runs/forest_edges
 
 # The corner-state classifier trains on data/paper_train_s0 plus STATE_EXTRA: 80 more training-towel
-# configurations of 8 views (seed 1; generated on first use, about 26 min on 2 workers), which only
+# configurations of 8 views (seed 1; generated on first use, about 26 min on 2 workers; a complete set
+# is left as it is), which only
 # train: the validation split stays paper_train_s0's (datamodule.extra_split=false).
 STATE_EXTRA = data/states_train_s1
 STATE_EXTRA_GEN = data=paper data.configurations=80 data.views=8 seed=1
 train-corner-state: $(STAMP)
-	@grep -qs '"complete": true' $(STATE_EXTRA)/manifest.json || \
-	  $(PY) -m clothsim.generate $(STATE_EXTRA_GEN) workers=2 out=$(STATE_EXTRA)
+	$(PY) -m clothsim.generate $(STATE_EXTRA_GEN) workers=2 out=$(STATE_EXTRA)
 	$(PY) train.py model=corner_state threads=$(TRAIN_THREADS) hydra.run.dir=outputs/runs/corner_state callbacks.progress.refresh_rate=20 \
 	  'datamodule.extra_dirs=[$(STATE_EXTRA)]' datamodule.extra_split=false
 

@@ -41,17 +41,20 @@ def main(argv=None) -> int:
     if a.model in ("corner_state", "corner_locator"):
         from unfolding.statetrain import load_checkpoint
 
-        load = lambda p: load_checkpoint(p, kind=a.model)
+        load = lambda p: load_checkpoint(p, kind=a.model)   # refuses another kind itself
     else:
-        from edgenet.lit import load_checkpoint as load
+        from edgenet.lit import load_checkpoint as load_edges
+
+        def load(p):
+            m = load_edges(p)
+            if m.kind != a.model:
+                raise ValueError(f"{p} holds a {m.kind} model, not {a.model}")
+            return m
     trainer = pl.Trainer(accelerator="cpu", devices=1, logger=False, enable_checkpointing=False,
                          enable_progress_bar=False, enable_model_summary=False)
     print(f"validation split of {cfg.dataset_dir} (model={a.model}, seed {cfg.seed})")
     for p in a.checkpoints:
-        module = load(p)
-        if getattr(module, "kind", a.model) != a.model and a.model not in ("corner_state", "corner_locator"):
-            raise ValueError(f"{p} holds a {module.kind} model, not {a.model}")
-        res = trainer.validate(module, datamodule=dm, verbose=False)[0]
+        res = trainer.validate(load(p), datamodule=dm, verbose=False)[0]
         row = "  ".join(f"{k} {v:.4f}" for k, v in sorted(res.items()))
         print(f"{p}: {row}", flush=True)
     return 0
