@@ -6,7 +6,7 @@ export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= osmesa
 STAMP := $(VENV)/.installed
 
-.PHONY: reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own train-scale train-scale-local train-scale-own train-scale-global evaluate bench-perception plots dataset-size table3 bench-forests train-forest-edges train-hough-corner train-corner-state train-corner-locator grasp-aim lateral-accuracy
+.PHONY: paper-data models reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own train-scale train-scale-local train-scale-own train-scale-global evaluate bench-perception plots dataset-size table3 bench-forests train-forest-edges train-hough-corner train-corner-state train-corner-locator grasp-aim lateral-accuracy
 
 $(STAMP): pyproject.toml
 	@if ! ldconfig -p | grep -q libOSMesa; then \
@@ -70,17 +70,22 @@ corner-states: $(STAMP)
 
 # Edge classifiers (issue 3). Each model trains within TRAIN_MINUTES of CPU (TRAIN_THREADS torch
 # threads) on data/paper_train_s0 (generated on first use, ~6 min on 2 cores), into outputs/runs/.
+# The training towel's dataset, generated once before any recipe that reads it (so that `make -j2`
+# never has two jobs generate it at once; a complete set is left as it is, in about 2 s).
+paper-data: $(STAMP)
+	$(PY) -m clothsim.generate data=paper workers=2 out=data/paper_train_s0
+
 TRAIN_MINUTES ?= 35
 TRAIN_THREADS ?= 2
 TRAIN = $(PY) train.py threads=$(TRAIN_THREADS) trainer.max_epochs=1000 trainer.max_time=00:00:$(TRAIN_MINUTES):00 callbacks.progress.refresh_rate=50
 
-train-local: $(STAMP)
+train-local: $(STAMP) paper-data
 	$(TRAIN) model=local_patch hydra.run.dir=outputs/runs/local_patch
 
-train-global: $(STAMP)
+train-global: $(STAMP) paper-data
 	$(TRAIN) model=global_fcn hydra.run.dir=outputs/runs/global_fcn
 
-train-own: $(STAMP)
+train-own: $(STAMP) paper-data
 	$(TRAIN) model=edge_unet hydra.run.dir=outputs/runs/edge_unet
 
 train-all: train-local train-global train-own
@@ -113,14 +118,14 @@ finetune-scale: finetune-scale-local finetune-scale-own
 # the depth relief scaled with the zoom (datamodule.relief) and the rate decayed on validation
 # plateaus, into the same run folders as finetune-scale (evaluate / reproduce read those).
 SCALE_TRAIN = $(TRAIN) 'datamodule.scale=$(SCALE)' datamodule.relief=true 'model.scheduler={name:plateau,factor:0.3,patience:2}'
-train-scale-local: $(STAMP)
+train-scale-local: $(STAMP) paper-data
 	$(SCALE_TRAIN) model=local_patch hydra.run.dir=outputs/runs/local_patch_scale
 
-train-scale-own: $(STAMP)
+train-scale-own: $(STAMP) paper-data
 	$(SCALE_TRAIN) model=edge_unet hydra.run.dir=outputs/runs/edge_unet_scale
 
 # the global FCN with the same recipe, into global_fcn (the run evaluate.py reads)
-train-scale-global: $(STAMP)
+train-scale-global: $(STAMP) paper-data
 	$(SCALE_TRAIN) model=global_fcn hydra.run.dir=outputs/runs/global_fcn
 
 train-scale: train-scale-local train-scale-own train-scale-global
@@ -137,7 +142,7 @@ evaluate: $(STAMP)
 REPRO = outputs/reproduce
 reproduce: $(STAMP)
 	@for f in outputs/runs/local_patch_scale/model.onnx outputs/runs/global_fcn/model.onnx outputs/runs/edge_unet_scale/model.onnx outputs/runs/corner_state/model.onnx outputs/runs/corner_locator/model.onnx; do \
-	  test -f $$f || { echo "missing $$f: train the models first (make table3, about 2 hours on 2 cores)"; exit 1; }; done
+	  test -f $$f || { echo "missing $$f: train the models first (make -j2 models TRAIN_THREADS=1, about 2.5 hours on 2 cores)"; exit 1; }; done
 	time $(PY) evaluate.py $(EVAL_MODELS) stages=[episodes] episodes.attempts=20 'episodes.methods=[own,oracle]' out=$(REPRO)/p20
 	time $(PY) evaluate.py $(EVAL_MODELS) stages=[episodes] episodes.attempts=100 \
 	  episodes.first_seed=200000 'episodes.methods=[own,oracle]' 'episodes.cloths=[a,b,c,d]' out=$(REPRO)/p100
@@ -166,13 +171,13 @@ train-forest-edges: $(STAMP)
 # train: the validation split stays paper_train_s0's (datamodule.extra_split=false).
 STATE_EXTRA = data/states_train_s1
 STATE_EXTRA_GEN = data=paper data.configurations=80 data.views=8 seed=1
-train-corner-state: $(STAMP)
+train-corner-state: $(STAMP) paper-data
 	$(PY) -m clothsim.generate $(STATE_EXTRA_GEN) workers=2 out=$(STATE_EXTRA)
 	$(PY) train.py model=corner_state threads=$(TRAIN_THREADS) hydra.run.dir=outputs/runs/corner_state callbacks.progress.refresh_rate=20 \
 	  'datamodule.extra_dirs=[$(STATE_EXTRA)]' datamodule.extra_split=false
 
 # the corner locator (policy.locator): the same windows as corner_state, about 25 min on 2 cores
-train-corner-locator: $(STAMP)
+train-corner-locator: $(STAMP) paper-data
 	$(PY) train.py model=corner_locator threads=$(TRAIN_THREADS) hydra.run.dir=outputs/runs/corner_locator callbacks.progress.refresh_rate=20
 
 # where the planner aims for real / visible corners, on the training towel's validation
@@ -194,7 +199,15 @@ plots: $(STAMP)
 dataset-size: $(STAMP)
 	$(PY) scripts/dataset_size.py --model local_patch --sizes 1 2 4 8 16 32 --minutes 4
 
-table3: train-scale evaluate plots
+# training first, then scoring (as prerequisites, `make -j2` would start evaluate beside the training)
+table3: $(STAMP)
+	$(MAKE) train-scale
+	$(MAKE) evaluate plots
+
+# Every model that `make reproduce` reads, with the recipes of the README's "The models" (the three edge
+# models, the corner-state classifier and the corner locator): `make -j2 models TRAIN_MINUTES=45
+# TRAIN_THREADS=1` runs two at a time, about 2.5 h on 2 cores.
+models: train-scale train-corner-state train-corner-locator
 
 clean-data:
 	rm -rf data/demo_train data/demo_test_* outputs/demo
