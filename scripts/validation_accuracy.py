@@ -1,0 +1,49 @@
+"""Every edge model on the same validation frames of the training towel, scored alike.
+
+train.py's `val/acc` is not comparable across models: the local detector scores sampled patches,
+the FCNs scored crops. This scores the exported models on the frames that evaluate.py's beta
+curve uses (the validation configurations as train.py split them, `validation.frames` evenly
+spaced frames), against the painted training labels and the exact mesh labels, with the fused
+model at evaluate.yaml's beta. Nothing here is chosen on cloths a-d.
+
+  python scripts/validation_accuracy.py models.local=outputs/runs/local_patch_scale/model.onnx \
+      models.own=outputs/runs/edge_unet_scale/model.onnx [validation.frames=320] [threads=2]
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import unfolding  # noqa: F401  (import-order guard: edgenet before mujoco)
+import numpy as np
+
+from clothsim.configs import compose
+from edgenet.evaluation import frame_probabilities, score_methods
+from edgenet.frames import load_frames, split_by_configuration
+from edgenet.runtime import OnnxPerception
+
+
+def main(overrides: list[str]) -> None:
+    cfg = compose("evaluate", overrides)
+    paths = {k: cfg.models.get(k) for k in ("local", "global", "own")}
+    paths = {k: v for k, v in paths.items() if v}
+    missing = [f"models.{k}={v}" for k, v in paths.items() if not Path(v).is_file()]
+    if missing:
+        sys.exit("missing ONNX models: " + ", ".join(missing))
+    pipe = OnnxPerception(local=paths.get("local"), global_=paths.get("global"), own=paths.get("own"),
+                          beta=cfg.beta, threshold=cfg.threshold, threads=cfg.threads)
+    methods = tuple(m for m in ("local", "global", "own") if m in pipe.available)
+    fr = load_frames(cfg.validation.dataset_dir, pipe.pp)
+    _, val = split_by_configuration(fr, cfg.validation.val_fraction, cfg.validation.seed)
+    del fr
+    n = min(int(cfg.validation.frames), len(val))
+    sel = np.unique(np.linspace(0, len(val) - 1, n).round().astype(int))
+    per_frame = frame_probabilities(pipe, val.subset(sel), methods, desc="validation frames")
+    print(f"{cfg.validation.dataset_dir}: {len(sel)} validation frames, beta {cfg.beta}; % of edge pixels right")
+    for truth, name in (("labels", "painted labels (training)"), ("exact", "exact mesh labels")):
+        r = score_methods(per_frame, cfg.threshold, beta=cfg.beta, truth=truth)
+        print(f"  {name:27s} " + "  ".join(f"{m} {100 * v['accuracy']:.2f}" for m, v in r.items()))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
