@@ -218,6 +218,18 @@ def test_checkpoints_resume_export_and_runtime_in_a_fresh_process(tiny_dataset, 
     after = torch.load(out / "checkpoints" / "last.ckpt", weights_only=True)
     assert after["epoch"] == before["epoch"] + 1 and after["global_step"] == 2 * before["global_step"]
 
+    # a new run into a used run folder sets the earlier run's checkpoints aside (none is lost, and
+    # only the new run's best-*.ckpt is left at the top, where the Makefile's glob looks)
+    import shutil
+
+    own = tmp_path / "reused"
+    shutil.copytree(tmp_path / "edge_unet", own)
+    old = {f.name: f.read_bytes() for f in (own / "checkpoints").glob("*.ckpt")}
+    run(_train_cfg(tiny_dataset, own, "model=edge_unet", *_short()))
+    moved = own / "checkpoints" / "previous-1"
+    assert {f.name: f.read_bytes() for f in moved.glob("*.ckpt")} == old
+    assert len(list((own / "checkpoints").glob("best-*.ckpt"))) == 1
+
     # fine-tune from weights (fresh optimiser); a checkpoint of another model kind is refused
     best_own = next((tmp_path / "edge_unet" / "checkpoints").glob("best-*.ckpt"))
     run(_train_cfg(tiny_dataset, tmp_path / "ft", "model=edge_unet", *_short(f"init_from={best_own}")))

@@ -27,6 +27,25 @@ def make_trainer(cfg: DictConfig):
     return trainer, callbacks
 
 
+def set_aside_checkpoints(ckpt_dir: Path) -> Path | None:
+    """An earlier run's checkpoints in a reused run folder (the Makefile's fixed
+    hydra.run.dir) move to ckpt_dir/previous-<n>/: ModelCheckpoint deletes only the files it
+    wrote itself, so an old best-*.ckpt would stay beside the new run's and a `best-*.ckpt`
+    glob could pick it. Nothing is deleted. Returns the folder they moved to, or None."""
+    old = sorted(Path(ckpt_dir).glob("*.ckpt"))
+    if not old:
+        return None
+    n = 1
+    while (Path(ckpt_dir) / f"previous-{n}").exists():
+        n += 1
+    dest = Path(ckpt_dir) / f"previous-{n}"
+    dest.mkdir()
+    for f in old:
+        f.rename(dest / f.name)
+    log.warning("%s held %d checkpoints of an earlier run: moved to %s", ckpt_dir, len(old), dest)
+    return dest
+
+
 def run(cfg: DictConfig) -> float | None:
     if cfg.get("threads"):
         import torch
@@ -47,6 +66,10 @@ def run(cfg: DictConfig) -> float | None:
         model.load_state_dict(src.state_dict())
         log.info("initialised %s from %s", model.kind, cfg.init_from)
     trainer, callbacks = make_trainer(cfg)
+    if not cfg.get("ckpt_path"):  # a resume goes on from its own checkpoints
+        for cb in callbacks:
+            if isinstance(cb, pl.callbacks.ModelCheckpoint) and cb.dirpath:
+                set_aside_checkpoints(Path(cb.dirpath))
     out = Path(cfg.paths.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
