@@ -69,7 +69,7 @@ corner-states: $(STAMP)
 	$(PY) benchmarks/corner_states.py --cloths train a b c d --n 500 --workers 2
 
 # Edge classifiers (issue 3). Each model trains within TRAIN_MINUTES of CPU (TRAIN_THREADS torch
-# threads) on data/paper_train_s0 (generated on first use, ~6 min on 2 cores), into outputs/runs/.
+# threads) on data/paper_train_s0 (generated on first use, ~9 min on 2 cores), into outputs/runs/.
 # The training towel's dataset, generated once before any recipe that reads it (so that `make -j2`
 # never has two jobs generate it at once; a complete set is left as it is, in about 2 s).
 paper-data: $(STAMP)
@@ -142,7 +142,7 @@ evaluate: $(STAMP)
 REPRO = outputs/reproduce
 reproduce: $(STAMP)
 	@for f in outputs/runs/local_patch_scale/model.onnx outputs/runs/global_fcn/model.onnx outputs/runs/edge_unet_scale/model.onnx outputs/runs/corner_state/model.onnx outputs/runs/corner_locator/model.onnx; do \
-	  test -f $$f || { echo "missing $$f: train the models first (make -j2 models TRAIN_THREADS=1, about 2.5 hours on 2 cores)"; exit 1; }; done
+	  test -f $$f || { echo "missing $$f: train the models first (make -j2 models TRAIN_MINUTES=45 TRAIN_THREADS=1, about 2.5 hours on 2 cores)"; exit 1; }; done
 	time $(PY) evaluate.py $(EVAL_MODELS) stages=[episodes] episodes.attempts=20 'episodes.methods=[own,oracle]' out=$(REPRO)/p20
 	time $(PY) evaluate.py $(EVAL_MODELS) stages=[episodes] episodes.attempts=100 \
 	  episodes.first_seed=200000 'episodes.methods=[own,oracle]' 'episodes.cloths=[a,b,c,d]' out=$(REPRO)/p100
