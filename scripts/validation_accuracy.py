@@ -15,11 +15,8 @@ import sys
 from pathlib import Path
 
 import unfolding  # noqa: F401  (import-order guard: edgenet before mujoco)
-import numpy as np
-
 from clothsim.configs import compose
-from edgenet.evaluation import frame_probabilities, score_methods
-from edgenet.frames import load_frames, split_by_configuration
+from edgenet.evaluation import frame_probabilities, score_methods, validation_frames
 from edgenet.runtime import OnnxPerception
 
 
@@ -33,13 +30,9 @@ def main(overrides: list[str]) -> None:
     pipe = OnnxPerception(local=paths.get("local"), global_=paths.get("global"), own=paths.get("own"),
                           beta=cfg.beta, threshold=cfg.threshold, threads=cfg.threads)
     methods = tuple(m for m in ("local", "global", "own") if m in pipe.available)
-    fr = load_frames(cfg.validation.dataset_dir, pipe.pp)
-    _, val = split_by_configuration(fr, cfg.validation.val_fraction, cfg.validation.seed)
-    del fr
-    n = min(int(cfg.validation.frames), len(val))
-    sel = np.unique(np.linspace(0, len(val) - 1, n).round().astype(int))
-    per_frame = frame_probabilities(pipe, val.subset(sel), methods, desc="validation frames")
-    print(f"{cfg.validation.dataset_dir}: {len(sel)} validation frames, beta {cfg.beta}; % of edge pixels right")
+    val = validation_frames(cfg, pipe.pp)
+    per_frame = frame_probabilities(pipe, val, methods, desc="validation frames")
+    print(f"{cfg.validation.dataset_dir}: {len(val)} validation frames, beta {cfg.beta}; % of edge pixels right")
     for truth, name in (("labels", "painted labels (training)"), ("exact", "exact mesh labels")):
         r = score_methods(per_frame, cfg.threshold, beta=cfg.beta, truth=truth)
         print(f"  {name:27s} " + "  ".join(f"{m} {100 * v['accuracy']:.2f}" for m, v in r.items()))

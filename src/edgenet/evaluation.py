@@ -121,6 +121,18 @@ def _fmt(v):
     return "  -  " if v is None or v != v else f"{100 * v:5.1f}"
 
 
+def validation_frames(cfg, pp):
+    """The training towel's validation frames that choose beta: cfg.validation.frames evenly
+    spaced frames of the validation configurations, split as train.py splits them."""
+    from .frames import load_frames, split_by_configuration
+
+    fr = load_frames(cfg.validation.dataset_dir, pp)
+    _, val = split_by_configuration(fr, cfg.validation.val_fraction, cfg.validation.seed)
+    del fr
+    sel = np.linspace(0, len(val) - 1, min(int(cfg.validation.frames), len(val))).round().astype(int)
+    return val.subset(np.unique(sel))
+
+
 def run_perception(cfg, extra: dict | None = None) -> dict:
     """Table 3. extra: {name: f(depth, V_d) -> P} further classifiers for the table (see
     frame_probabilities); evaluate.py adds the forest baseline this way."""
@@ -128,7 +140,7 @@ def run_perception(cfg, extra: dict | None = None) -> dict:
     import logging
     from pathlib import Path
 
-    from .frames import load_frames, split_by_configuration
+    from .frames import load_frames
     from .runtime import OnnxPerception
     from .viz import edge_panel, save_png
 
@@ -157,14 +169,11 @@ def run_perception(cfg, extra: dict | None = None) -> dict:
     betas = list(cfg.validation.betas)
     beta_val, curve = None, None
     if {"local", "global"} <= set(methods) and Path(cfg.validation.dataset_dir).is_dir():
-        fr = load_frames(cfg.validation.dataset_dir, pipe.pp)
-        _, val = split_by_configuration(fr, cfg.validation.val_fraction, cfg.validation.seed)
-        del fr
-        sel = np.unique(np.linspace(0, len(val) - 1, min(int(cfg.validation.frames), len(val))).round().astype(int))
-        vpf = frame_probabilities(pipe, val.subset(sel), ("local", "global"), desc="validation frames")
+        val = validation_frames(cfg, pipe.pp)
+        vpf = frame_probabilities(pipe, val, ("local", "global"), desc="validation frames")
         curve = beta_curve(vpf, betas, cfg.threshold, truth="labels")
         beta_val = float(betas[int(np.argmax(curve))])
-        log.info("accuracy vs beta on %d validation frames: %s; best beta %.2f", len(sel),
+        log.info("accuracy vs beta on %d validation frames: %s; best beta %.2f", len(val),
                  dict(zip(betas, np.round(curve, 4).tolist())), beta_val)
         _plot_beta(out / "accuracy_vs_beta.png", betas, curve, cfg.beta, beta_val)
 
