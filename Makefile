@@ -6,7 +6,7 @@ export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= osmesa
 STAMP := $(VENV)/.installed
 
-.PHONY: paper-data models reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own train-scale train-scale-local train-scale-own train-scale-global evaluate bench-perception plots dataset-size table3 bench-forests train-forest-edges train-hough-corner train-corner-state train-corner-locator grasp-aim lateral-accuracy
+.PHONY: paper-data models reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own train-scale train-scale-local train-scale-own train-scale-global evaluate bench-perception plots dataset-size table3 bench-forests train-forest-edges train-hough-corner state-data train-corner-state train-corner-state-ensemble train-corner-locator grasp-aim lateral-accuracy
 
 $(STAMP): pyproject.toml
 	@if ! ldconfig -p | grep -q libOSMesa; then \
@@ -171,10 +171,28 @@ train-forest-edges: $(STAMP)
 # train: the validation split stays paper_train_s0's (datamodule.extra_split=false).
 STATE_EXTRA = data/states_train_s1
 STATE_EXTRA_GEN = data=paper data.configurations=80 data.views=8 seed=1
-train-corner-state: $(STAMP) paper-data
-	$(PY) -m clothsim.generate $(STATE_EXTRA_GEN) workers=2 out=$(STATE_EXTRA)
-	$(PY) train.py model=corner_state threads=$(TRAIN_THREADS) hydra.run.dir=outputs/runs/corner_state callbacks.progress.refresh_rate=20 \
+STATE_TRAIN = $(PY) train.py model=corner_state threads=$(TRAIN_THREADS) callbacks.progress.refresh_rate=20 \
 	  'datamodule.extra_dirs=[$(STATE_EXTRA)]' datamodule.extra_split=false
+state-data: $(STAMP) paper-data
+	$(PY) -m clothsim.generate $(STATE_EXTRA_GEN) workers=2 out=$(STATE_EXTRA)
+
+train-corner-state: state-data
+	$(STATE_TRAIN) hydra.run.dir=outputs/runs/corner_state
+
+# An ensemble of corner-state models (this project's addition): the members are the recipe above
+# with other seeds (init, batch order and which 8 of paper_train_s0's configurations validate),
+# and the exported model averages their probabilities with the seed-0 model's
+# (outputs/runs/corner_state_ens/model.onnx; evaluate with models.corner_state=<it>).
+# make -j2 train-corner-state-ensemble TRAIN_THREADS=1 trains two members at a time.
+STATE_SEEDS ?= 1 2 3 4
+STATE_MEMBERS = $(foreach s,$(STATE_SEEDS),outputs/runs/corner_state_seed$(s)/model.onnx)
+outputs/runs/corner_state_seed%/model.onnx: | state-data
+	$(STATE_TRAIN) seed=$* hydra.run.dir=outputs/runs/corner_state_seed$*
+
+train-corner-state-ensemble: $(STATE_MEMBERS)
+	@test -f outputs/runs/corner_state/model.onnx || $(MAKE) train-corner-state
+	$(PY) scripts/export_state_ensemble.py outputs/runs/corner_state/checkpoints/best-*.ckpt \
+	  $(foreach s,$(STATE_SEEDS),outputs/runs/corner_state_seed$(s)/checkpoints/best-*.ckpt) --out outputs/runs/corner_state_ens/model.onnx
 
 # the corner locator (policy.locator): the same windows as corner_state, about 25 min on 2 cores
 train-corner-locator: $(STAMP) paper-data

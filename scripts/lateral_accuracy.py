@@ -23,7 +23,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("datasets", nargs="+")
     ap.add_argument("--own", default="outputs/runs/edge_unet_scale/model.onnx")
-    ap.add_argument("--state-model", default=None, help="corner-state ONNX (train.py model=corner_state)")
+    ap.add_argument("--state-model", action="append", default=[],
+                    help="corner-state ONNX (train.py model=corner_state); repeat to score several side by side")
     ap.add_argument("--every", type=int, default=1, help="use every n-th view")
     ap.add_argument("--configs", type=str, default=None, help="a:b slice of configurations")
     a = ap.parse_args()
@@ -33,13 +34,14 @@ def main():
     cfg = OmegaConf.to_container(compose("evaluate", []), resolve=True)
     ccfg, gamma = cfg["policy"]["corners"], cfg["world"]["labels"]["gamma"]
     perc = OnnxPerception(own=a.own, beta=cfg["beta"], threshold=cfg["threshold"])
-    sm = None
-    if a.state_model:
-        from unfolding.statenet import CornerStateModel
-        sm = CornerStateModel(a.state_model)
+    from unfolding.statenet import CornerStateModel
+    sms = {("model" if len(a.state_model) == 1 else f"model{j}"): CornerStateModel(p)
+           for j, p in enumerate(a.state_model)}
+    for k, p in zip(sms, a.state_model):
+        print(f"{k} = {p}")
     for root in a.datasets:
         ds = Dataset(root)
-        M = {k: np.zeros((5, 5), int) for k in ("oracle", "own", "model_oracle", "model_own")}
+        M = {k: np.zeros((5, 5), int) for k in ("oracle", "own", *(f"{m}_{e}" for m in sms for e in ("oracle", "own")))}
         idx = range(len(ds))
         if a.configs:
             s0, s1 = (int(x) if x else None for x in a.configs.split(":"))
@@ -61,15 +63,15 @@ def main():
                     an = analyse(depth, z, gamma, *e, ccfg, held_px=hp)
                     for s in ("left", "right"):
                         M[name][gt[s], an[s].state] += 1
-                    if sm is not None:
+                    for mk, sm in sms.items():
                         pr = sm.probabilities(depth, z, *e, an)
                         for s in ("left", "right"):
-                            M["model_" + name][gt[s], int(np.argmax(pr[s])) if s in pr else 4] += 1
+                            M[f"{mk}_{name}"][gt[s], int(np.argmax(pr[s])) if s in pr else 4] += 1
         print(f"\n== {root}")
         for k, m in M.items():
             if m.sum() == 0:
                 continue
-            print(f"{k:>13}: {100 * np.trace(m) / m.sum():5.1f} % of {m.sum()} lateral points; "
+            print(f"{k:>14}: {100 * np.trace(m) / m.sum():5.1f} % of {m.sum()} lateral points; "
                   f"rows true, cols predicted {[s[:8] for s in STATE_NAMES]}")
             for row in m:
                 print("               ", row.tolist())

@@ -277,3 +277,37 @@ def test_extra_datasets_can_train_only_keeping_the_validation_split(tiny_dataset
     with pytest.raises(ValueError, match="extra_split=false"):
         CornerStateData(dataset_dir=str(tiny_dataset), input=inp, max_configurations=1, progress=False,
                         extra_dirs=[str(tiny_dataset)], extra_split=False).setup()
+
+
+def test_ensemble_export_averages_its_members_probabilities(tmp_path):
+    import torch
+
+    from unfolding.statetrain import CornerStateModule, export_ensemble
+
+    inp = dict(CFG, close_px=2, tie_px=1.0, min_cloth_px=20, size=16)
+    kw = dict(net={"name": "corner_state", "widths": [4, 8], "hidden": 8, "dropout": 0.0},
+              optimizer={"name": "adamw", "lr": 1e-3}, augment={})
+    paths = []
+    for k in range(3):
+        torch.manual_seed(k)
+        m = CornerStateModule(input=inp, **kw)
+        p = tmp_path / f"m{k}.ckpt"
+        torch.save({"hyper_parameters": dict(m.hparams), "state_dict": m.state_dict()}, p)
+        paths.append(p)
+    out = export_ensemble(paths, tmp_path / "ens" / "model.onnx")
+    x = np.random.default_rng(0).random((5, 4, 16, 16)).astype(np.float32)
+    from unfolding.statetrain import load_checkpoint
+
+    with torch.no_grad():
+        each = [torch.softmax(load_checkpoint(p)(torch.from_numpy(x)), 1).numpy() for p in paths]
+    got = CornerStateModel(out).sess.run(None, {"x": x})[0]
+    np.testing.assert_allclose(got, np.mean(each, 0), atol=1e-5)
+    assert not np.allclose(each[0], each[1], atol=1e-3)      # the members differ, so the mean is a test
+    np.testing.assert_allclose(got.sum(1), 1.0, atol=1e-5)
+    with pytest.raises(ValueError, match="at least 2"):
+        export_ensemble(paths[:1], tmp_path / "one.onnx")
+    m = CornerStateModule(input=dict(inp, window_rel=0.5), **kw)
+    torch.save({"hyper_parameters": dict(m.hparams), "state_dict": m.state_dict()}, tmp_path / "other.ckpt")
+    with pytest.raises(ValueError, match="other.ckpt builds another input window"):
+        export_ensemble([paths[0], tmp_path / "other.ckpt"], tmp_path / "bad.onnx")
+    assert not (tmp_path / "bad.onnx").exists()

@@ -347,6 +347,39 @@ class _Heat(nn.Module):
         return torch.softmax(heat.flatten(1), 1).view_as(heat), torch.sigmoid(pres)
 
 
+class _MeanProb(nn.Module):
+    """The members' class probabilities averaged: one ONNX file for the controller."""
+
+    def __init__(self, nets):
+        super().__init__()
+        self.nets = nn.ModuleList(nets)
+
+    def forward(self, x):
+        return torch.stack([torch.softmax(n(x), 1) for n in self.nets]).mean(0)
+
+
+def export_ensemble(checkpoints, path, opset: int = 17) -> Path:
+    """One corner_state ONNX whose output is the mean of several checkpoints' probabilities (models
+    trained with other seeds, hence other validation splits of the training towel). The members
+    must build the same input window: the runtime builds one input for all of them."""
+    from edgenet.export import write_onnx
+
+    checkpoints = [Path(c) for c in checkpoints]
+    if len(checkpoints) < 2:
+        raise ValueError(f"an ensemble needs at least 2 corner_state checkpoints, got {len(checkpoints)}")
+    mods = [load_checkpoint(c, "corner_state") for c in checkpoints]
+    inp = dict(mods[0].hparams.input)
+    for c, m in zip(checkpoints[1:], mods[1:]):
+        if dict(m.hparams.input) != inp:
+            raise ValueError(f"{c} builds another input window than {checkpoints[0]}: "
+                             f"{dict(m.hparams.input)} != {inp}")
+    size = int(inp["size"])
+    meta = {"kind": "corner_state", "input_format": str(INPUT_FORMAT), "input": json.dumps(inp),
+            "states": json.dumps(STATE_NAMES), "members": json.dumps([str(c) for c in checkpoints])}
+    return write_onnx(_MeanProb([m.net.eval() for m in mods]), torch.zeros(2, 4, size, size), path, "x",
+                      {"x": {0: "n"}, "prob": {0: "n"}}, meta, opset)
+
+
 def export(module: CornerStateModule, path, opset: int = 17) -> Path:
     """ONNX with probability outputs and the input recipe in its metadata, written atomically."""
     from edgenet.export import write_onnx
