@@ -311,3 +311,31 @@ def test_ensemble_export_averages_its_members_probabilities(tmp_path):
     with pytest.raises(ValueError, match="other.ckpt builds another input window"):
         export_ensemble([paths[0], tmp_path / "other.ckpt"], tmp_path / "bad.onnx")
     assert not (tmp_path / "bad.onnx").exists()
+
+
+def test_detail_channel_is_the_relief_about_the_windows_median():
+    H, W = 60, 70
+    depth = np.zeros((H, W), np.float32)
+    mask = np.zeros((H, W), bool)
+    mask[10:50, 30:60] = True
+    depth[mask] = 1.10
+    depth[10:30, 30:40] = 1.08                      # a flap 2 cm in front of the cloth
+    depth[30:50, 30:40] = 1.30                      # and a part 20 cm behind it: clipped
+    rows, cols, prob = np.array([25, 35]), np.array([33, 44]), np.array([0.9, 0.1], np.float32)
+    fixed = dict(CFG, min_window_px=40, max_window_px=40, size=40)
+    plain = lateral_input(depth, 1.0, mask, rows, cols, prob, (30, 30), "left", fixed)
+    x = lateral_input(depth, 1.0, mask, rows, cols, prob, (30, 30), "left", dict(fixed, detail_m=0.04))
+    assert plain.shape == (4, 40, 40) and x.shape == (5, 40, 40)
+    np.testing.assert_array_equal(x[:4], plain)                    # the other channels are unchanged
+    # window rows 0..39 = frame rows 10..49, cols 0..39 = frame cols 24..63
+    assert x[4, 5, 10] == pytest.approx(-0.5, abs=1e-5)            # (1.08 - 1.10) / 0.04
+    assert x[4, 25, 10] == pytest.approx(1.0)                      # clipped
+    assert x[4, 5, 25] == pytest.approx(0.0, abs=1e-6)             # the median surface
+    assert x[4, 5, 2] == 0.0                                       # off the cloth
+    assert x[4].min() >= -1 and x[4].max() <= 1
+    # pooled to the net's size like the depth channel (2x2 area means here)
+    half = dict(fixed, size=20)
+    y = lateral_input(depth, 1.0, mask, rows, cols, prob, (30, 30), "left", dict(half, detail_m=0.04))
+    assert y.shape == (5, 20, 20)
+    np.testing.assert_array_equal(y[:4], lateral_input(depth, 1.0, mask, rows, cols, prob, (30, 30), "left", half))
+    np.testing.assert_allclose(y[4], x[4].reshape(20, 2, 20, 2).mean((1, 3)), atol=1e-6)

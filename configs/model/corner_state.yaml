@@ -20,6 +20,8 @@ model:
     close_px: 2            # as policy.corners.close_px (the silhouette of corners.analyse)
     tie_px: 1.0            # as policy.corners.tie_px
     min_cloth_px: 200      # as policy.corners.min_cloth_px
+    detail_m: null         # m: a 5th channel, the cloth's depth about its median in the window / detail_m
+                           # (clipped to +-1; null = off, the 4-channel input of the models trained so far)
   optimizer: {name: adamw, lr: 1.0e-3, weight_decay: 1.0e-4}
   augment:
     flip_edges: 0.05       # fraction of edge pixels whose class is swapped (edge-classifier errors)

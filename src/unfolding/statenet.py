@@ -26,6 +26,13 @@ INPUT_FORMAT = 2          # bump when lateral_input changes: exported models rec
 CHANNELS = ("depth", "silhouette", "physical", "non_physical")
 
 
+def channels(cfg: dict) -> tuple:
+    """The input's channels: CHANNELS, plus "detail" when cfg["detail_m"] is set (the cloth's depth
+    about its median in the window, / detail_m: a fold's centimetres of relief, which the depth
+    channel's +-gamma scale makes a few hundredths)."""
+    return CHANNELS + (("detail",) if cfg.get("detail_m") else ())
+
+
 def window_bounds(point, side: str, window: int, lead: float):
     """(r0, c0) of the window's top-left corner: the window extends inward from the point."""
     c, r = int(point[0]), int(point[1])
@@ -44,12 +51,13 @@ def window_size(mask, cfg: dict) -> int:
 
 
 def lateral_input(depth, z_ee: float, mask, rows, cols, prob, point, side: str, cfg: dict) -> np.ndarray:
-    """(4, size, size) float32 input for one lateral point (the right side mirrored)."""
+    """(len(channels(cfg)), size, size) float32 input for one lateral point (the right side mirrored)."""
     window, size = window_size(mask, cfg), int(cfg["size"])
     H, W = depth.shape
     r0, c0 = window_bounds(point, side, window, float(cfg["lead"]))
     gamma, thr = float(cfg["gamma"]), float(cfg["threshold"])
-    out = np.zeros((window, window, 4), np.float32)
+    detail = float(cfg.get("detail_m") or 0.0)
+    out = np.zeros((window, window, 5 if detail else 4), np.float32)
     rs0, cs0 = max(r0, 0), max(c0, 0)
     rs1, cs1 = min(r0 + window, H), min(c0 + window, W)
     if rs1 > rs0 and cs1 > cs0:
@@ -58,6 +66,8 @@ def lateral_input(depth, z_ee: float, mask, rows, cols, prob, point, side: str, 
         o = out[rs0 - r0:rs1 - r0, cs0 - c0:cs1 - c0]
         o[..., 0] = np.where(m, np.clip((d - z_ee) / gamma, -1, 1), 0)
         o[..., 1] = m
+        if detail and m.any():
+            o[..., 4] = np.where(m, np.clip((d - np.median(d[m])) / detail, -1, 1), 0)
         rows, cols, prob = np.asarray(rows), np.asarray(cols), np.asarray(prob)
         inside = (rows >= rs0) & (rows < rs1) & (cols >= cs0) & (cols < cs1)
         rr, cc, ph = rows[inside] - r0, cols[inside] - c0, prob[inside] > thr
@@ -66,8 +76,10 @@ def lateral_input(depth, z_ee: float, mask, rows, cols, prob, point, side: str, 
     if side == "right":
         out = out[:, ::-1]
     # depth and silhouette area-averaged; an edge pixel marks every net pixel it touches
-    res = cv2.resize(np.ascontiguousarray(out), (size, size), interpolation=cv2.INTER_AREA)
-    res[..., 2:] = res[..., 2:] > 0
+    # (OpenCV's area resize takes at most 4 channels)
+    res = np.concatenate([cv2.resize(np.ascontiguousarray(out[..., k:k + 4]), (size, size), interpolation=cv2.INTER_AREA)
+                          .reshape(size, size, -1) for k in range(0, out.shape[-1], 4)], -1)
+    res[..., 2:4] = res[..., 2:4] > 0
     return np.ascontiguousarray(res.transpose(2, 0, 1))
 
 

@@ -22,7 +22,7 @@ from clothsim.dataset import Dataset
 from clothsim.states import STATE_NAMES
 
 from .corners import PHYSICAL, lateral_pixels, outline, silhouette
-from .statenet import INPUT_FORMAT, heat_peak, lateral_input, to_net, window_size
+from .statenet import INPUT_FORMAT, channels, heat_peak, lateral_input, to_net, window_size
 
 log = logging.getLogger(__name__)
 N_STATES = len(STATE_NAMES)
@@ -139,8 +139,9 @@ class CornerLocatorData(CornerStateData):
     corners = True
 
 
-def build_net(*, widths=(32, 64, 128, 128), hidden: int = 128, size: int = 80, dropout: float = 0.3) -> nn.Module:
-    layers, c = [], len(("depth", "silhouette", "physical", "non_physical"))
+def build_net(*, widths=(32, 64, 128, 128), hidden: int = 128, size: int = 80, dropout: float = 0.3,
+              in_channels: int = 4) -> nn.Module:
+    layers, c = [], int(in_channels)
     for w in widths:
         layers += [nn.Conv2d(c, w, 3, padding=1), nn.BatchNorm2d(w), nn.ReLU(inplace=True), nn.MaxPool2d(2)]
         c = w
@@ -157,7 +158,7 @@ class CornerStateModule(pl.LightningModule):
         self.save_hyperparameters()
         n = dict(net)
         n.pop("name", None)
-        self.net = build_net(size=int(input["size"]), **n)
+        self.net = build_net(size=int(input["size"]), in_channels=len(channels(input)), **n)
         self.register_buffer("class_weight", torch.ones(N_STATES))
 
     def on_fit_start(self):
@@ -187,6 +188,8 @@ class CornerStateModule(pl.LightningModule):
             lo, hi = (float(v) for v in rel)     # cloths hang with proportionally less or more relief
             f = torch.exp(torch.empty(len(x), device=x.device).uniform_(np.log(lo), np.log(hi)))
             x[:, 0] = (x[:, 0] * f[:, None, None]).clamp(-1, 1)
+            if x.shape[1] > 4:      # the detail channel is relief too
+                x[:, 4] = (x[:, 4] * f[:, None, None]).clamp(-1, 1)
         s, dy, dx = int(a["shift_px"]), 0, 0
         if s > 0:
             dy, dx = (int(v) for v in torch.randint(-s, s + 1, (2,)))
@@ -217,13 +220,14 @@ class LocatorNet(nn.Module):
     """Encoder-decoder on the lateral window: a heat map (logits) at half the input's resolution
     of where a free corner lies, and a logit that one lies in the window at all."""
 
-    def __init__(self, *, widths=(32, 64, 128, 128), hidden: int = 128, size: int = 80, dropout: float = 0.3):
+    def __init__(self, *, widths=(32, 64, 128, 128), hidden: int = 128, size: int = 80, dropout: float = 0.3,
+                 in_channels: int = 4):
         super().__init__()
         if len(widths) < 2 or size % 2 ** (len(widths) - 1):
             raise ValueError(f"corner_locator: input.size ({size}) must be divisible by 2**(len(widths) - 1) "
                              f"with at least 2 widths, got widths {list(widths)}")
         block = lambda i, o: nn.Sequential(nn.Conv2d(i, o, 3, padding=1), nn.BatchNorm2d(o), nn.ReLU(inplace=True))
-        c = len(("depth", "silhouette", "physical", "non_physical"))
+        c = int(in_channels)
         self.down = nn.ModuleList()
         for w in widths:
             self.down.append(block(c, w))
@@ -260,7 +264,7 @@ class CornerLocatorModule(CornerStateModule):
                                        class_weight_power=class_weight_power, loss=loss))
         n = dict(net)
         n.pop("name", None)
-        self.net = LocatorNet(size=int(input["size"]), **n)
+        self.net = LocatorNet(size=int(input["size"]), in_channels=len(channels(input)), **n)
         self.loss_cfg = dict(loss)    # configs/model/corner_locator.yaml
 
     def on_fit_start(self):
@@ -376,7 +380,7 @@ def export_ensemble(checkpoints, path, opset: int = 17) -> Path:
     size = int(inp["size"])
     meta = {"kind": "corner_state", "input_format": str(INPUT_FORMAT), "input": json.dumps(inp),
             "states": json.dumps(STATE_NAMES), "members": json.dumps([str(c) for c in checkpoints])}
-    return write_onnx(_MeanProb([m.net.eval() for m in mods]), torch.zeros(2, 4, size, size), path, "x",
+    return write_onnx(_MeanProb([m.net.eval() for m in mods]), torch.zeros(2, len(channels(inp)), size, size), path, "x",
                       {"x": {0: "n"}, "prob": {0: "n"}}, meta, opset)
 
 
@@ -387,11 +391,11 @@ def export(module: CornerStateModule, path, opset: int = 17) -> Path:
     size = int(module.hparams.input["size"])
     meta = {"kind": module.kind, "input_format": str(INPUT_FORMAT), "input": json.dumps(dict(module.hparams.input))}
     if module.kind == "corner_locator":
-        return write_onnx(_Heat(module.net.eval()), torch.zeros(2, 4, size, size), path, "x",
+        return write_onnx(_Heat(module.net.eval()), torch.zeros(2, len(channels(module.hparams.input)), size, size), path, "x",
                           {"x": {0: "n"}, "heat": {0: "n"}, "present": {0: "n"}}, meta, opset,
                           output_names=["heat", "present"])
     meta["states"] = json.dumps(STATE_NAMES)
-    return write_onnx(_Prob(module.net.eval()), torch.zeros(2, 4, size, size), path, "x",
+    return write_onnx(_Prob(module.net.eval()), torch.zeros(2, len(channels(module.hparams.input)), size, size), path, "x",
                       {"x": {0: "n"}, "prob": {0: "n"}}, meta, opset)
 
 
