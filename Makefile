@@ -184,7 +184,7 @@ train-corner-state: state-data
 # and the exported model averages their probabilities with the seed-0 model's
 # (outputs/runs/corner_state_ens/model.onnx; evaluate with models.corner_state=<it>).
 # make -j2 train-corner-state-ensemble TRAIN_THREADS=1 trains two members at a time.
-STATE_SEEDS ?= 1 2 3 4
+STATE_SEEDS ?= 1 2
 STATE_MEMBERS = $(foreach s,$(STATE_SEEDS),outputs/runs/corner_state_seed$(s)/model.onnx)
 outputs/runs/corner_state_seed%/model.onnx: | state-data
 	$(STATE_TRAIN) seed=$* hydra.run.dir=outputs/runs/corner_state_seed$*
