@@ -30,10 +30,13 @@ def test_right_window_is_the_mirror_of_the_left_one():
         assert right.shape == (4, 20, 20) and right.dtype == np.float32
 
 
+def _blank(H=60, W=70):
+    """An empty frame: (depth, mask) of zeros."""
+    return np.zeros((H, W), np.float32), np.zeros((H, W), bool)
+
+
 def test_window_channels_keep_single_edge_pixels_and_the_band():
-    H, W = 60, 70
-    depth = np.zeros((H, W), np.float32)
-    mask = np.zeros((H, W), bool)
+    depth, mask = _blank()
     mask[20:40, 30:50] = True
     depth[mask] = 1.1
     fixed = dict(CFG, min_window_px=40, max_window_px=40)
@@ -314,9 +317,7 @@ def test_ensemble_export_averages_its_members_probabilities(tmp_path):
 
 
 def test_detail_channel_is_the_relief_about_the_windows_median():
-    H, W = 60, 70
-    depth = np.zeros((H, W), np.float32)
-    mask = np.zeros((H, W), bool)
+    depth, mask = _blank()
     mask[10:50, 30:60] = True
     depth[mask] = 1.10
     depth[10:30, 30:40] = 1.08                      # a flap 2 cm in front of the cloth
