@@ -77,8 +77,10 @@ def lateral_input(depth, z_ee: float, mask, rows, cols, prob, point, side: str, 
         out = out[:, ::-1]
     # depth and silhouette area-averaged; an edge pixel marks every net pixel it touches
     # (OpenCV's area resize takes at most 4 channels)
-    res = np.concatenate([cv2.resize(np.ascontiguousarray(out[..., k:k + 4]), (size, size), interpolation=cv2.INTER_AREA)
-                          .reshape(size, size, -1) for k in range(0, out.shape[-1], 4)], -1)
+    def area(a):
+        return cv2.resize(np.ascontiguousarray(a), (size, size), interpolation=cv2.INTER_AREA).reshape(size, size, -1)
+
+    res = np.concatenate([area(out[..., k:k + 4]) for k in range(0, out.shape[-1], 4)], -1)
     res[..., 2:4] = res[..., 2:4] > 0
     return np.ascontiguousarray(res.transpose(2, 0, 1))
 

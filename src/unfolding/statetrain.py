@@ -380,7 +380,8 @@ def export_ensemble(checkpoints, path, opset: int = 17) -> Path:
     size = int(inp["size"])
     meta = {"kind": "corner_state", "input_format": str(INPUT_FORMAT), "input": json.dumps(inp),
             "states": json.dumps(STATE_NAMES), "members": json.dumps([str(c) for c in checkpoints])}
-    return write_onnx(_MeanProb([m.net.eval() for m in mods]), torch.zeros(2, len(channels(inp)), size, size), path, "x",
+    dummy = torch.zeros(2, len(channels(inp)), size, size)
+    return write_onnx(_MeanProb([m.net.eval() for m in mods]), dummy, path, "x",
                       {"x": {0: "n"}, "prob": {0: "n"}}, meta, opset)
 
 
@@ -389,13 +390,14 @@ def export(module: CornerStateModule, path, opset: int = 17) -> Path:
     from edgenet.export import write_onnx
 
     size = int(module.hparams.input["size"])
+    dummy = torch.zeros(2, len(channels(module.hparams.input)), size, size)
     meta = {"kind": module.kind, "input_format": str(INPUT_FORMAT), "input": json.dumps(dict(module.hparams.input))}
     if module.kind == "corner_locator":
-        return write_onnx(_Heat(module.net.eval()), torch.zeros(2, len(channels(module.hparams.input)), size, size), path, "x",
+        return write_onnx(_Heat(module.net.eval()), dummy, path, "x",
                           {"x": {0: "n"}, "heat": {0: "n"}, "present": {0: "n"}}, meta, opset,
                           output_names=["heat", "present"])
     meta["states"] = json.dumps(STATE_NAMES)
-    return write_onnx(_Prob(module.net.eval()), torch.zeros(2, len(channels(module.hparams.input)), size, size), path, "x",
+    return write_onnx(_Prob(module.net.eval()), dummy, path, "x",
                       {"x": {0: "n"}, "prob": {0: "n"}}, meta, opset)
 
 
