@@ -362,12 +362,27 @@ class _MeanProb(nn.Module):
         return torch.stack([torch.softmax(n(x), 1) for n in self.nets]).mean(0)
 
 
+def _meta(kind: str, inp: dict) -> dict:
+    return {"kind": kind, "input_format": str(INPUT_FORMAT), "input": json.dumps(dict(inp))}
+
+
+def _dummy(inp: dict) -> torch.Tensor:
+    size = int(inp["size"])
+    return torch.zeros(2, len(channels(inp)), size, size)
+
+
+def _write_states(wrap: nn.Module, inp: dict, path, opset: int, **extra) -> Path:
+    """A corner_state ONNX: wrap maps the input windows to class probabilities."""
+    from edgenet.export import write_onnx
+
+    meta = dict(_meta("corner_state", inp), states=json.dumps(STATE_NAMES), **extra)
+    return write_onnx(wrap, _dummy(inp), path, "x", {"x": {0: "n"}, "prob": {0: "n"}}, meta, opset)
+
+
 def export_ensemble(checkpoints, path, opset: int = 17) -> Path:
     """One corner_state ONNX whose output is the mean of several checkpoints' probabilities (models
     trained with other seeds, hence other validation splits of the training towel). The members
     must build the same input window: the runtime builds one input for all of them."""
-    from edgenet.export import write_onnx
-
     checkpoints = [Path(c) for c in checkpoints]
     if len(checkpoints) < 2:
         raise ValueError(f"an ensemble needs at least 2 corner_state checkpoints, got {len(checkpoints)}")
@@ -377,28 +392,20 @@ def export_ensemble(checkpoints, path, opset: int = 17) -> Path:
         if dict(m.hparams.input) != inp:
             raise ValueError(f"{c} builds another input window than {checkpoints[0]}: "
                              f"{dict(m.hparams.input)} != {inp}")
-    size = int(inp["size"])
-    meta = {"kind": "corner_state", "input_format": str(INPUT_FORMAT), "input": json.dumps(inp),
-            "states": json.dumps(STATE_NAMES), "members": json.dumps([str(c) for c in checkpoints])}
-    dummy = torch.zeros(2, len(channels(inp)), size, size)
-    return write_onnx(_MeanProb([m.net.eval() for m in mods]), dummy, path, "x",
-                      {"x": {0: "n"}, "prob": {0: "n"}}, meta, opset)
+    return _write_states(_MeanProb([m.net.eval() for m in mods]), inp, path, opset,
+                         members=json.dumps([str(c) for c in checkpoints]))
 
 
 def export(module: CornerStateModule, path, opset: int = 17) -> Path:
     """ONNX with probability outputs and the input recipe in its metadata, written atomically."""
     from edgenet.export import write_onnx
 
-    size = int(module.hparams.input["size"])
-    dummy = torch.zeros(2, len(channels(module.hparams.input)), size, size)
-    meta = {"kind": module.kind, "input_format": str(INPUT_FORMAT), "input": json.dumps(dict(module.hparams.input))}
+    inp = module.hparams.input
     if module.kind == "corner_locator":
-        return write_onnx(_Heat(module.net.eval()), dummy, path, "x",
-                          {"x": {0: "n"}, "heat": {0: "n"}, "present": {0: "n"}}, meta, opset,
+        return write_onnx(_Heat(module.net.eval()), _dummy(inp), path, "x",
+                          {"x": {0: "n"}, "heat": {0: "n"}, "present": {0: "n"}}, _meta(module.kind, inp), opset,
                           output_names=["heat", "present"])
-    meta["states"] = json.dumps(STATE_NAMES)
-    return write_onnx(_Prob(module.net.eval()), dummy, path, "x",
-                      {"x": {0: "n"}, "prob": {0: "n"}}, meta, opset)
+    return _write_states(_Prob(module.net.eval()), inp, path, opset)
 
 
 def run(cfg) -> float | None:
