@@ -260,7 +260,6 @@ def test_checkpoints_resume_export_and_runtime_in_a_fresh_process(tiny_dataset, 
     script = f"""
 import sys, json, numpy as np
 sys.modules['torch'] = None          # the runtime must not need torch
-from edgenet.runtime import OnnxPerception
 p = OnnxPerception(local={str(exports['local_patch'][1])!r}, global_={str(exports['global_fcn'][1])!r},
                    own={str(exports['edge_unet'][1])!r}, beta=0.6, threshold=0.5)
 vd, probs = p.probabilities(np.load({str(tmp_path / 'depth.npy')!r}), {z!r})
@@ -276,7 +275,6 @@ print(json.dumps({{k: v.tolist() for k, v in probs.items()}}))
 
 def test_bad_checkpoints_and_models_are_clear_errors(tmp_path):
     from edgenet.lit import load_checkpoint
-    from edgenet.runtime import OnnxPerception
 
     with pytest.raises(FileNotFoundError, match="does not exist"):
         load_checkpoint(tmp_path / "nope.ckpt")
@@ -439,3 +437,62 @@ def test_grasp_aim_judges_every_real_or_visible_corner_once(tiny_dataset):
     assert sum(x is None for x in with_loc["forward_visible"]) <= sum(x is None for x in got["forward_visible"])
     cfg["policy"]["locator"]["states"] = []
     assert grasp_aim.aims(str(tiny_dataset), cfg, locator=_AtLateral()) == got   # asked for no state: unused
+
+
+def test_weight_average_is_validated_chosen_and_exported(tiny_dataset, tmp_path, monkeypatch):
+    """model.ema_decay: the optimiser steps the weights, validation and export see their average."""
+    from edgenet.export import export_module
+    from edgenet.lit import EdgeUNetModule, load_checkpoint
+    from edgenet.training import run
+
+    # the update: before any step the decay is warmed up to 1/10, so ema <- 0.1 ema + 0.9 w
+    cfg = _train_cfg(tiny_dataset, tmp_path / "u", "model=edge_unet", "model.ema_decay=0.99")
+    from omegaconf import OmegaConf
+    hp = OmegaConf.to_container(cfg.model, resolve=True)
+    hp.pop("_target_"), hp.pop("_convert_")
+    m = EdgeUNetModule(**hp)
+    w0 = {k: v.clone() for k, v in m.net.state_dict().items()}
+    with torch.no_grad():
+        for p in m.net.parameters():
+            p.add_(1.0)
+    m.on_train_batch_end(None, None, 0)
+    for k, e in m.ema_net.state_dict().items():
+        w = m.net.state_dict()[k]
+        want = 0.1 * w0[k] + 0.9 * w if w.is_floating_point() else w
+        torch.testing.assert_close(e, want.to(e.dtype), msg=k)
+    # validation swaps the average in and the training weights back out
+    monkeypatch.setattr(EdgeUNetModule, "global_step", property(lambda self: 7))
+    monkeypatch.setattr(m, "log", lambda *a, **k: None)
+    monkeypatch.setattr(m, "_panels", lambda: None)
+    trained = {k: v.clone() for k, v in m.net.state_dict().items()}
+    m.on_validation_epoch_start()
+    for k, v in m.net.state_dict().items():
+        torch.testing.assert_close(v, m.ema_net.state_dict()[k])
+    m.val_acc.update(torch.ones(3, dtype=torch.long), torch.ones(3, dtype=torch.long))
+    m.on_validation_epoch_end()
+    for k, v in m.net.state_dict().items():
+        torch.testing.assert_close(v, trained[k])
+
+    # a real run: the checkpoint keeps both, the loaded model (and its export) is the average
+    out = tmp_path / "ema"
+    run(_train_cfg(tiny_dataset, out, "model=edge_unet", "model.ema_decay=0.5", *_short("datamodule.train_batches=4")))
+    last = torch.load(out / "checkpoints" / "last.ckpt", weights_only=True)["state_dict"]
+    net = {k[4:]: v for k, v in last.items() if k.startswith("net.")}
+    ema = {k[8:]: v for k, v in last.items() if k.startswith("ema_net.")}
+    assert net.keys() == ema.keys()
+    assert any(not torch.equal(net[k], ema[k]) for k in net if net[k].is_floating_point())
+    loaded = load_checkpoint(out / "checkpoints" / "last.ckpt")
+    for k, v in loaded.net.state_dict().items():
+        torch.testing.assert_close(v, ema[k])
+    import onnxruntime as ort
+    x = torch.randn(1, 2, 2 * loaded.net.multiple, 2 * loaded.net.multiple)
+    path = export_module(loaded, tmp_path / "ema.onnx")
+    got = ort.InferenceSession(str(path)).run(None, {"x": x.numpy()})[0]
+    with torch.no_grad():
+        want = torch.softmax(loaded.net(x), 1)[:, 1].numpy()
+    np.testing.assert_allclose(got, want, atol=1e-5)
+    # fine-tuning from an averaged checkpoint into a model without an average, and back
+    run(_train_cfg(tiny_dataset, tmp_path / "ft", "model=edge_unet",
+                   *_short(f"init_from={out / 'checkpoints' / 'last.ckpt'}")))
+    with pytest.raises(ValueError, match="ema_decay"):
+        EdgeUNetModule(**{**hp, "ema_decay": 1.5})

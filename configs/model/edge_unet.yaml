@@ -6,6 +6,7 @@ model:
   net: {name: edge_unet, widths: [16, 32, 64, 96], context_dilations: [2, 4]}
   optimizer: {name: adam, lr: 2.0e-3, weight_decay: 0.0}
   scheduler: null          # or {name: plateau, factor: 0.3, patience: 2} / {name: cosine, T_max: 20}
+  ema_decay: null          # or e.g. 0.997: validate, choose and export an exponential moving average of the weights
   preprocess: ${preprocess}
   panels: 2
 datamodule:

@@ -3,6 +3,7 @@ Lightning checkpoints load with torch.load(weights_only=True); values measured f
 (epsilon, class weights) are buffers and travel in the state dict."""
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 
 import lightning.pytorch as pl
@@ -28,9 +29,11 @@ class EdgeModule(pl.LightningModule):
     kind = ""
 
     def __init__(self, *, net: dict, optimizer: dict, preprocess: dict, panels: int = 2,
-                 scheduler: dict | None = None, **extra):
+                 scheduler: dict | None = None, ema_decay: float | None = None, **extra):
         super().__init__()
         self.save_hyperparameters()
+        if ema_decay is not None and not 0.0 < float(ema_decay) < 1.0:
+            raise ValueError(f"model.ema_decay must be null or in (0, 1), got {ema_decay!r}")
         net = dict(net)
         name = net.pop("name", None)
         if name not in BUILDERS:
@@ -39,6 +42,12 @@ class EdgeModule(pl.LightningModule):
             self.net = BUILDERS[name](**net)
         except TypeError as e:
             raise KeyError(f"model.net: bad arguments for {name}: {e}") from None
+        # an exponential moving average of the weights (this project's addition, off by default):
+        # validation, checkpoint selection and export use it; the optimiser steps self.net
+        self.ema_net = None
+        if ema_decay is not None:
+            self.ema_net = copy.deepcopy(self.net).requires_grad_(False)
+        self._train_state = None
         self.pp = Preprocess.from_dict(preprocess)
         self.val_acc = BinaryAccuracy()
         self.train_acc = BinaryAccuracy()
@@ -48,7 +57,7 @@ class EdgeModule(pl.LightningModule):
         name = o.pop("name", "adam")
         if name not in OPTIMIZERS:
             raise KeyError(f"model.optimizer.name must be one of {sorted(OPTIMIZERS)}, got {name!r}")
-        opt = OPTIMIZERS[name](self.parameters(), **o)
+        opt = OPTIMIZERS[name](self.net.parameters(), **o)
         sch = dict(self.hparams.get("scheduler") or {})
         kind = sch.pop("name", None)
         if kind is None:
@@ -65,10 +74,32 @@ class EdgeModule(pl.LightningModule):
         if dm is not None and hasattr(dm, "set_epoch"):
             dm.set_epoch(self.current_epoch)
 
+    @torch.no_grad()
+    def on_train_batch_end(self, *_):
+        if self.ema_net is None:
+            return
+        # the decay warms up (timm's ModelEmaV2 schedule) so that the first steps' weights,
+        # still near the initialisation, do not dominate the average
+        t = self.global_step
+        d = min(float(self.hparams.ema_decay), (1.0 + t) / (10.0 + t))
+        for e, w in zip(self.ema_net.state_dict().values(), self.net.state_dict().values()):
+            if e.is_floating_point():
+                e.lerp_(w, 1.0 - d)
+            else:
+                e.copy_(w)
+
+    def on_validation_epoch_start(self):
+        if self.ema_net is not None and self.global_step > 0:
+            self._train_state = copy.deepcopy(self.net.state_dict())
+            self.net.load_state_dict(self.ema_net.state_dict())
+
     def on_validation_epoch_end(self):
         self.log("val/acc", self.val_acc.compute(), prog_bar=True)
         self.val_acc.reset()
         self._panels()
+        if self._train_state is not None:     # the optimiser goes on from its own weights
+            self.net.load_state_dict(self._train_state)
+            self._train_state = None
 
     def on_train_epoch_end(self):
         self.log("train/acc", self.train_acc.compute())
@@ -225,4 +256,6 @@ def load_checkpoint(path, map_location="cpu") -> EdgeModule:
         raise ValueError(f"{path}: unknown model kind {kind!r}; expected one of {sorted(MODULES)}")
     m = MODULES[kind](**hp)
     m.load_state_dict(ck["state_dict"])
+    if m.ema_net is not None:     # the averaged weights are the trained model
+        m.net.load_state_dict(m.ema_net.state_dict())
     return m.eval()

@@ -63,7 +63,16 @@ def run(cfg: DictConfig) -> float | None:
         src = load_checkpoint(cfg.init_from)
         if src.kind != model.kind:
             raise ValueError(f"init_from={cfg.init_from} holds a {src.kind} model, not {model.kind}")
-        model.load_state_dict(src.state_dict())
+        # the weights that were validated (the average, where the source kept one) start
+        # both this run's weights and its average
+        sd = {k: v for k, v in src.state_dict().items() if not k.startswith("ema_net.")}
+        missing, unexpected = model.load_state_dict(sd, strict=False)
+        missing = [k for k in missing if not k.startswith("ema_net.")]
+        if missing or unexpected:
+            raise ValueError(f"init_from={cfg.init_from} does not match model.net: missing "
+                             f"{missing[:5]}, unexpected {unexpected[:5]}")
+        if model.ema_net is not None:
+            model.ema_net.load_state_dict(model.net.state_dict())
         log.info("initialised %s from %s", model.kind, cfg.init_from)
     trainer, callbacks = make_trainer(cfg)
     if not cfg.get("ckpt_path"):  # a resume goes on from its own checkpoints
