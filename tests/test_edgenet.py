@@ -260,6 +260,7 @@ def test_checkpoints_resume_export_and_runtime_in_a_fresh_process(tiny_dataset, 
     script = f"""
 import sys, json, numpy as np
 sys.modules['torch'] = None          # the runtime must not need torch
+from edgenet.runtime import OnnxPerception
 p = OnnxPerception(local={str(exports['local_patch'][1])!r}, global_={str(exports['global_fcn'][1])!r},
                    own={str(exports['edge_unet'][1])!r}, beta=0.6, threshold=0.5)
 vd, probs = p.probabilities(np.load({str(tmp_path / 'depth.npy')!r}), {z!r})
@@ -275,6 +276,7 @@ print(json.dumps({{k: v.tolist() for k, v in probs.items()}}))
 
 def test_bad_checkpoints_and_models_are_clear_errors(tmp_path):
     from edgenet.lit import load_checkpoint
+    from edgenet.runtime import OnnxPerception
 
     with pytest.raises(FileNotFoundError, match="does not exist"):
         load_checkpoint(tmp_path / "nope.ckpt")
@@ -292,6 +294,14 @@ def test_bad_checkpoints_and_models_are_clear_errors(tmp_path):
     bad.write_bytes(b"\x00" * 10)
     with pytest.raises(ValueError, match="not a loadable ONNX model"):
         OnnxPerception(own=bad, beta=0.6, threshold=0.5)
+    # the fusion's numbers and the runtime's settings are checked before any model is read
+    for kw, exc, msg in (({"beta": 1.5}, ValueError, "beta must lie in"),
+                         ({"threshold": float("nan")}, ValueError, "threshold must lie in"),
+                         ({"beta": "high"}, TypeError, "beta must be a number"),
+                         ({"batch": 0}, ValueError, "batch must be an integer"),
+                         ({"threads": 0}, ValueError, "threads must be None or an integer")):
+        with pytest.raises(exc, match=msg):
+            OnnxPerception(**{"own": bad, "beta": 0.6, "threshold": 0.5, **kw})
 
 
 _SHORT_CLI = ["trainer.max_epochs=1", "datamodule.train_batches=2", "datamodule.val_frames=1",

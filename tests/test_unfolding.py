@@ -285,7 +285,11 @@ def test_controller_rejects_bad_frames():
            ({"depth": np.where(np.eye(424, 512) > 0, np.nan, 0.8).astype(np.float32)}, ValueError, "NaN/inf"),
            ({"depth": np.full((424, 512), -1.0, np.float32)}, ValueError, "negative"),
            ({"extrinsics": np.eye(3)}, ValueError, "extrinsics"),
-           ({"grippers_closed": np.array([0, 0])}, ValueError, "neither gripper")]
+           ({"grippers_closed": np.array([0, 0])}, ValueError, "neither gripper"),
+           ({"intrinsics": np.diag([0.0, 1.0, 1.0])}, ValueError, "focal lengths"),
+           ({"intrinsics": np.full((3, 3), "x")}, TypeError, "intrinsics must be a numeric"),
+           ({"extrinsics": 2 * np.eye(4)}, ValueError, "rigid"),
+           ({"extrinsics": np.vstack([np.eye(4)[:3], [0, 0, 1, 1]])}, ValueError, "rigid")]
     for change, exc, msg in bad:
         with pytest.raises(exc, match=msg):
             check_observation({**good, **change})
@@ -300,11 +304,20 @@ def test_controller_needs_its_models(tmp_path, eval_cfg):
     with pytest.raises(ValueError, match="method must be one of"):
         Controller(models={}, method="oracle", policy=eval_cfg["policy"], beta=eval_cfg["beta"],
                    threshold=eval_cfg["threshold"])
+    # a model the method needs is named before any file is read
+    with pytest.raises(ValueError, match=r"needs \['models.global'\]"):
+        Controller(models={"local": tmp_path / "local.onnx"}, method="fused", policy=eval_cfg["policy"],
+                   beta=eval_cfg["beta"], threshold=eval_cfg["threshold"])
+    with pytest.raises(ValueError, match="gamma must be"):
+        OracleController(policy=eval_cfg["policy"], gamma=float("nan"), models=eval_cfg["models"])
     ctl = OracleController.from_config(eval_cfg)
     obs = {"depth": np.full((424, 512), 0.8, np.float32), "intrinsics": np.eye(3), "extrinsics": np.eye(4),
            "gripper_poses": np.zeros((2, 7)), "grippers_closed": np.array([1, 0])}
     with pytest.raises(ValueError, match="needs labels"):
         ctl.act(obs)
+    for labels in (np.ones((424, 512), bool), np.full((424, 512), 3, np.uint8), np.zeros((424, 512), np.float32)):
+        with pytest.raises(ValueError, match="integer codes"):
+            ctl.act(obs, labels=labels)
 
 
 def test_cached_attempts_are_keyed_by_config_and_models(tmp_path, eval_cfg):

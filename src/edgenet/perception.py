@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from .pipeline import EdgePipeline
+from .pipeline import EdgePipeline, check_fusion
 from .preprocess import Preprocess, pad_for_patches, patches
 
 
@@ -49,7 +49,7 @@ class Perception(EdgePipeline):
     def __init__(self, pp: Preprocess, *, local=None, global_=None, own=None, beta: float,
                  threshold: float):
         self.pp, self.local, self.global_, self.own = pp, local, global_, own
-        self.beta, self.threshold = float(beta), float(threshold)
+        self.beta, self.threshold = check_fusion(beta, threshold)
         self.available = tuple(n for n, m in (("local", local), ("global", global_), ("own", own)) if m is not None)
         for n in (local, global_, own):
             if n is not None:
@@ -65,7 +65,8 @@ class Perception(EdgePipeline):
         return prob_own_box(self.own, xb, vb)
 
     @classmethod
-    def from_checkpoints(cls, *, local=None, global_=None, own=None, beta=0.6, threshold=0.5) -> "Perception":
+    def from_checkpoints(cls, *, local=None, global_=None, own=None, beta: float, threshold: float) -> "Perception":
+        """beta and threshold have no default: they are the caller's config (evaluate.yaml)."""
         from .lit import load_checkpoint
 
         mods = {k: load_checkpoint(p) for k, p in (("local", local), ("global_", global_), ("own", own)) if p}

@@ -32,6 +32,20 @@ class EdgeResult:
         return m
 
 
+def check_fusion(beta, threshold) -> tuple[float, float]:
+    """(beta, threshold) as floats, or an error that names the bad one: both are probabilities."""
+    out = []
+    for name, v in (("beta", beta), ("threshold", threshold)):
+        try:
+            f = float(v)
+        except (TypeError, ValueError):
+            raise TypeError(f"{name} must be a number in [0, 1], got {v!r}") from None
+        if not 0.0 <= f <= 1.0:      # NaN fails too
+            raise ValueError(f"{name} must lie in [0, 1], got {v!r}")
+        out.append(f)
+    return out[0], out[1]
+
+
 class EdgePipeline:
     """Subclasses supply the three networks as functions:
     _local(x, rows, cols) -> P per pixel; _global(x_box) -> P map; _own(x_box, vd_box) -> P map."""

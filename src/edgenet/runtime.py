@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .pipeline import EdgePipeline
+from .pipeline import EdgePipeline, check_fusion
 from .preprocess import Preprocess, pad_for_patches, patches
 
 FORMAT = "edgenet-onnx/1"
@@ -20,6 +20,8 @@ def _session(path, expect_kind: str, threads: int | None):
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"ONNX model {path} does not exist")
+    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1):
+        raise ValueError(f"threads must be None or an integer >= 1, got {threads!r}")
     so = ort.SessionOptions()
     if threads:
         so.intra_op_num_threads = int(threads)
@@ -33,13 +35,19 @@ def _session(path, expect_kind: str, threads: int | None):
                          f"expected {FORMAT!r})")
     if meta.get("kind") != expect_kind:
         raise ValueError(f"{path} holds a {meta.get('kind')!r} model, expected {expect_kind!r}")
+    lost = [k for k in ("preprocess", "patch") if k not in meta]
+    if lost:
+        raise ValueError(f"{path}: the edgenet metadata lacks {lost}; export it again with edgenet.export")
     return s, meta
 
 
 class OnnxPerception(EdgePipeline):
     def __init__(self, *, local=None, global_=None, own=None, beta: float, threshold: float,
                  threads: int | None = None, batch: int = 1024):
-        self.beta, self.threshold, self.batch = float(beta), float(threshold), int(batch)
+        self.beta, self.threshold = check_fusion(beta, threshold)
+        if isinstance(batch, bool) or not isinstance(batch, (int, np.integer)) or batch < 1:
+            raise ValueError(f"batch must be an integer >= 1 (patches per onnxruntime call), got {batch!r}")
+        self.batch = int(batch)
         self.sessions, pps = {}, set()
         for name, p in (("local", local), ("global", global_), ("own", own)):
             if p is None:

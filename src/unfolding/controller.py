@@ -46,8 +46,17 @@ def check_observation(obs: dict) -> dict:
         raise ValueError("depth frame is empty (every pixel is 0 = missing)")
     for k, shape in (("intrinsics", (3, 3)), ("extrinsics", (4, 4)), ("gripper_poses", (2, 7))):
         a = np.asarray(obs[k])
+        if a.dtype.kind not in "fiu":
+            raise TypeError(f"{k} must be a numeric array, got dtype {a.dtype}")
         if a.shape != shape or not np.isfinite(a.astype(float)).all():
             raise ValueError(f"{k} must be a finite {shape} array, got shape {a.shape}")
+    K = np.asarray(obs["intrinsics"], float)
+    if K[0, 0] <= 0 or K[1, 1] <= 0:
+        raise ValueError(f"intrinsics: the focal lengths fx, fy must be > 0, got {K[0, 0]}, {K[1, 1]}")
+    T = np.asarray(obs["extrinsics"], float)
+    if not np.allclose(T[3], (0, 0, 0, 1), atol=1e-6) or not np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-4):
+        raise ValueError("extrinsics must be a rigid camera-to-world transform: an orthonormal rotation "
+                         f"and a last row (0, 0, 0, 1); got last row {T[3].tolist()}")
     gc = np.asarray(obs["grippers_closed"]).reshape(-1)
     if gc.shape != (2,):
         raise ValueError(f"grippers_closed must hold 2 flags, got {gc.shape}")
@@ -55,6 +64,14 @@ def check_observation(obs: dict) -> dict:
         raise ValueError("neither gripper holds the cloth: the planner starts from the initial position, "
                          "the cloth hanging from gripper 0")
     return obs
+
+
+def check_gamma(gamma) -> float:
+    """The depth band's half-width (m): a silhouette needs a finite, positive one."""
+    g = float(gamma)
+    if not np.isfinite(g) or g <= 0:
+        raise ValueError(f"gamma must be a finite depth band half-width > 0 (m), got {gamma!r}")
+    return g
 
 
 def state_model(models: dict, policy: dict, threads=None):
@@ -103,6 +120,9 @@ class Controller:
         if method not in EDGE_METHODS:
             raise ValueError(f"method must be one of {list(EDGE_METHODS)} (or use OracleController / "
                              f"HoughController), got {method!r}")
+        lost = [f"models.{k}" for k in NEEDS[method] if not (models or {}).get(k)]
+        if lost:
+            raise ValueError(f"method {method!r} needs {lost} (the exported ONNX files)")
         kw = {("global_" if k == "global" else k): models[k] for k in NEEDS[method]}
         self.method = method
         self.perception = OnnxPerception(**kw, beta=beta, threshold=threshold, threads=threads)
@@ -138,6 +158,7 @@ class OracleController(Controller):
     method = "oracle"
 
     def __init__(self, *, policy: dict, gamma: float, models: dict | None = None, threads: int | None = None):
+        check_gamma(gamma)
         self.perception = None
         self.policy = FoldingPolicy(dict(policy), gamma, state_model(models, policy, threads),
                                     locator_model(models, policy, threads))
@@ -157,6 +178,9 @@ class OracleController(Controller):
         labels = np.asarray(labels)
         if labels.shape != obs["depth"].shape:
             raise ValueError(f"labels shape {labels.shape} differs from the depth frame's {obs['depth'].shape}")
+        if labels.dtype.kind not in "iu" or labels.size and (labels.min() < 0 or labels.max() > 2):
+            raise ValueError(f"labels must be integer codes 0 (no edge), 1 (physical), 2 (non-physical), "
+                             f"got dtype {labels.dtype}" + (f", values {labels.min()}..{labels.max()}" if labels.size else ""))
         rows, cols = np.nonzero(labels)
         return rows, cols, (labels[rows, cols] == PHYSICAL).astype(np.float32)
 
@@ -168,6 +192,7 @@ class HoughController(Controller):
     method = "hough"
 
     def __init__(self, *, model, policy: dict, gamma: float):
+        check_gamma(gamma)
         from forests.towel import HoughCorner
 
         from .hough import HoughPolicy
