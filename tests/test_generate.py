@@ -161,3 +161,31 @@ def test_atomic_writes_leave_no_file_when_the_write_fails(tmp_path):
     with pytest.raises(TypeError):
         write_json_atomic(p, {"a": object()})            # not JSON-serialisable, mid-write
     assert json.loads(p.read_text()) == {"a": 1} and list(tmp_path.iterdir()) == [p]
+
+
+def test_result_files_are_written_whole(tmp_path):
+    """Tables, CSVs, config.yaml, PNGs and figures: the old file or the whole new one."""
+    import cv2
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from clothsim.dataset import save_figure_atomic, write_png_atomic, write_text_atomic
+
+    t = tmp_path / "table.txt"
+    write_text_atomic(t, "old\n")
+    with pytest.raises(TypeError):
+        write_text_atomic(t, None)                      # fails inside the write
+    assert t.read_text() == "old\n" and list(tmp_path.iterdir()) == [t]
+    rgb = np.zeros((6, 5, 3), np.uint8)
+    rgb[..., 0] = 200                                   # red, to catch an RGB / BGR swap
+    png = tmp_path / "strip.png"
+    write_png_atomic(png, rgb)
+    np.testing.assert_array_equal(cv2.cvtColor(cv2.imread(str(png)), cv2.COLOR_BGR2RGB), rgb)
+    fig, ax = plt.subplots(figsize=(1, 1), dpi=20)
+    ax.plot([0, 1])
+    f = tmp_path / "curve.png"
+    save_figure_atomic(fig, f, dpi=20)
+    plt.close(fig)
+    assert cv2.imread(str(f)).shape == (20, 20, 3)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["curve.png", "strip.png", "table.txt"]

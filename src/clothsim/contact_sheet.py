@@ -6,7 +6,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .dataset import Dataset
+from .dataset import Dataset, write_png_atomic
 from .states import STATE_NAMES
 
 
@@ -74,5 +74,5 @@ def contact_sheet(root, samples: int = 8, seed: int = 0, out=None, tile_h: int =
         rows.append(np.hstack(tiles))
     sheet = np.vstack(rows)
     out = Path(out) if out else Path(root) / "contact_sheet.png"
-    cv2.imwrite(str(out), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
+    write_png_atomic(out, sheet)
     return out

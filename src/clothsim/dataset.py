@@ -50,6 +50,28 @@ def write_json_atomic(path, obj) -> None:
     _write_atomic(path, lambda f: json.dump(obj, f, indent=2, sort_keys=True), "w")
 
 
+def write_text_atomic(path, text: str) -> None:
+    """Result files (tables, CSV, config.yaml) as a whole or not at all."""
+    _write_atomic(path, lambda f: f.write(text), "w")
+
+
+def write_png_atomic(path, rgb: np.ndarray) -> None:
+    """An RGB (H, W, 3) uint8 image as a PNG (cv2.imwrite picks its format from the name, so the
+    image is encoded first and the bytes written atomically)."""
+    import cv2
+
+    ok, buf = cv2.imencode(".png", cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2BGR))
+    if not ok:
+        raise ValueError(f"could not encode a {getattr(rgb, 'shape', '?')} image as PNG for {path}")
+    _write_atomic(path, lambda f: f.write(buf.tobytes()), "wb")
+
+
+def save_figure_atomic(fig, path, **kw) -> None:
+    """A matplotlib figure, its format from the path's suffix, written atomically."""
+    fmt = Path(path).suffix.lstrip(".") or "png"
+    _write_atomic(path, lambda f: fig.savefig(f, format=fmt, **kw), "wb")
+
+
 def read_jsonl(path, repair: bool = False) -> list[dict]:
     """Rows of an append-only JSON-lines file. A run killed mid-write leaves a cut last line: it
     is dropped (and, with repair=True, cut from the file so that appends start on a fresh line).

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from tqdm import tqdm
 
+from clothsim.dataset import save_figure_atomic, write_text_atomic
+
 from .frames import PHYSICAL, Frames
 from .pipeline import fuse
 
@@ -232,17 +234,19 @@ def run_perception(cfg, extra: dict | None = None) -> dict:
                      f"{_fmt(r['nonphysical_recall'])}/{_fmt(r['nonphysical_f1'])}  ({r['pixels']} px)")
     text = "\n".join(lines)
     print(text)
-    (out / "table3.txt").write_text(text + "\n")
+    write_text_atomic(out / "table3.txt", text + "\n")
     import csv
+    import io
 
-    with open(out / "table3.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    buf = io.StringIO(newline="")
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    w.writeheader()
+    w.writerows(rows)
+    write_text_atomic(out / "table3.csv", buf.getvalue())
     summary_json = {"beta": cfg.beta, "beta_val": beta_val, "betas": betas,
                     "val_accuracy_vs_beta": None if curve is None else curve.tolist(), "results": results,
                     "models": {k: str(p) for k, p in paths.items()}}
-    (out / "table3.json").write_text(json.dumps(summary_json, indent=2))
+    write_text_atomic(out / "table3.json", json.dumps(summary_json, indent=2))
     return summary_json
 
 
@@ -260,5 +264,5 @@ def _plot_beta(path, betas, curve, beta_paper, beta_val):
     ax.set_title("fused accuracy vs beta (training towel, validation)", fontsize=9)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path)
+    save_figure_atomic(fig, path)
     plt.close(fig)

@@ -10,6 +10,7 @@ import hydra
 import lightning.pytorch as pl
 from omegaconf import DictConfig, OmegaConf
 
+from clothsim.dataset import write_text_atomic
 from clothsim.generate import ensure_dataset
 
 log = logging.getLogger(__name__)
@@ -81,7 +82,7 @@ def run(cfg: DictConfig) -> float | None:
                 set_aside_checkpoints(Path(cb.dirpath))
     out = Path(cfg.paths.output_dir)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+    write_text_atomic(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
     trainer.fit(model, datamodule=dm, ckpt_path=cfg.get("ckpt_path"), weights_only=True)
     metric = trainer.callback_metrics.get(cfg.optimized_metric)
     best = None

@@ -5,6 +5,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from clothsim.dataset import write_png_atomic
+
 from .frames import PHYSICAL
 
 
@@ -35,4 +37,4 @@ def edge_panel(x: np.ndarray, vd: np.ndarray, prob: np.ndarray, labels: np.ndarr
 
 
 def save_png(path, rgb: np.ndarray) -> None:
-    cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    write_png_atomic(path, rgb)

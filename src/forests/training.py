@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from clothsim.dataset import Dataset, write_json_atomic
+from clothsim.dataset import Dataset, write_json_atomic, write_text_atomic
 from clothsim.generate import ensure_dataset
 
 from . import pixeltests as pt
@@ -295,7 +295,7 @@ def run(cfg: DictConfig) -> float | None:
         numba.set_num_threads(min(int(cfg.threads), numba.config.NUMBA_NUM_THREADS))
     out = Path(cfg.paths.output_dir)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+    write_text_atomic(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
     ds = Dataset(ensure_dataset(cfg))
     n = len(ds) if m.get("max_configurations") is None else min(len(ds), int(m.max_configurations))
     train, val = split_configurations(n, float(m.val_fraction), int(cfg.seed))

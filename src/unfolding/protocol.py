@@ -5,6 +5,8 @@ import logging
 import time
 from pathlib import Path
 
+from clothsim.dataset import write_text_atomic
+
 from .controller import NEEDS
 from .episodes import run_attempts
 from .report import strip, summarise, write
@@ -68,7 +70,7 @@ def run_episodes(cfg) -> dict:
     text = write(summary, results, c, out)
     text += f"\n\n{len(tasks)} attempts ({len(results)} scored) in {wall / 60:.1f} min wall with {e['workers']} workers"
     print(text)
-    (out / "tables12.txt").write_text(text + "\n")
+    write_text_atomic(out / "tables12.txt", text + "\n")
     strip([r for r in results if r.get("frames")], out / "episodes_strip.png")
     log.info("wrote %s", out)
     return summary

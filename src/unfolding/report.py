@@ -2,11 +2,13 @@
 from __future__ import annotations
 
 import csv
+import io
 import json
 from pathlib import Path
 
 import numpy as np
 
+from clothsim.dataset import save_figure_atomic, write_png_atomic, write_text_atomic
 from clothsim.states import STATE_NAMES
 from edgenet.evaluation import wilson
 
@@ -106,17 +108,18 @@ def tables(summary: dict, cfg) -> str:
 def write(summary: dict, results: list, cfg, out: Path) -> str:
     out.mkdir(parents=True, exist_ok=True)
     text = tables(summary, cfg)
-    (out / "tables12.txt").write_text(text + "\n")
-    (out / "tables12.json").write_text(json.dumps(summary, indent=1))
-    with open(out / "attempts.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["cloth", "method", "seed", "unfolded", "coverage", "held_corners", "correct_all_steps",
-                    "classified_steps", "correct_steps", "actions", "declared_done", "error", "action_sequence"])
-        for r in sorted(results, key=lambda r: (r["cloth"], r["method"], r["seed"])):
-            w.writerow([r["cloth"], r["method"], r["seed"], int(r["unfolded"]), f"{r['coverage']:.3f}",
-                        " ".join(map(str, r["held_corners"])), int(r["correct_all_steps"]), r["classified_steps"],
-                        r["correct_steps"], r["actions"], int(r["declared_done"]), r["error"] or "",
-                        " ".join(s["action"] for s in r["steps"])])
+    write_text_atomic(out / "tables12.txt", text + "\n")
+    write_text_atomic(out / "tables12.json", json.dumps(summary, indent=1))
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow(["cloth", "method", "seed", "unfolded", "coverage", "held_corners", "correct_all_steps",
+                "classified_steps", "correct_steps", "actions", "declared_done", "error", "action_sequence"])
+    for r in sorted(results, key=lambda r: (r["cloth"], r["method"], r["seed"])):
+        w.writerow([r["cloth"], r["method"], r["seed"], int(r["unfolded"]), f"{r['coverage']:.3f}",
+                    " ".join(map(str, r["held_corners"])), int(r["correct_all_steps"]), r["classified_steps"],
+                    r["correct_steps"], r["actions"], int(r["declared_done"]), r["error"] or "",
+                    " ".join(s["action"] for s in r["steps"])])
+    write_text_atomic(out / "attempts.csv", buf.getvalue())
     plot(summary, cfg, out / "unfolding_success.png")
     return text
 
@@ -154,7 +157,7 @@ def plot(summary: dict, cfg, path: Path) -> None:
         ax.set_title(title + " (95 % Wilson)")
     axes[0].legend(fontsize=8, loc="lower left")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure_atomic(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -174,7 +177,7 @@ def strip(results: list, path: Path, max_frames: int = 10) -> None:
         rows.append(row)
     if rows:
         path.parent.mkdir(parents=True, exist_ok=True)
-        cv2.imwrite(str(path), cv2.cvtColor(np.vstack(rows), cv2.COLOR_RGB2BGR))
+        write_png_atomic(path, np.vstack(rows))
 
 
 def main(argv=None) -> None:

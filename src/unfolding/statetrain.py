@@ -18,7 +18,7 @@ import torch
 from torch import nn
 from torch.utils.data import DataLoader, TensorDataset
 
-from clothsim.dataset import Dataset
+from clothsim.dataset import Dataset, write_text_atomic
 from clothsim.states import STATE_NAMES
 
 from .corners import PHYSICAL, lateral_pixels, outline, silhouette
@@ -426,7 +426,7 @@ def run(cfg) -> float | None:
     trainer, callbacks = make_trainer(cfg)
     out = Path(cfg.paths.output_dir)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+    write_text_atomic(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
     trainer.fit(model, datamodule=dm, ckpt_path=cfg.get("ckpt_path"), weights_only=True)
     metric = trainer.callback_metrics.get(cfg.optimized_metric)
     for cb in callbacks:
