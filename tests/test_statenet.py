@@ -100,6 +100,7 @@ def test_train_export_and_runtime_agree(tiny_dataset, tmp_path):  # noqa: F811
     rr, cc = np.nonzero(lab)
     pr = (lab[rr, cc] == 1).astype(np.float32)
     ccfg = {"close_px": 2, "min_cloth_px": 20, "contour_px": 3, "tie_px": 1.0, "ring_px": 4, "ring_width_px": 1,
+            "branch_pad_px": 1.5,
             "inner_px": 2, "reach_px": 1, "min_px": 1, "straight_deg": 135, "link_px": 1, "threshold": 0.5,
             "min_len_px": 3, "simplify_px": 1.0, "corner_angle_deg": 40, "min_segment_px": 2, "diagonal_px": 2,
             "junction_px": 1}

@@ -17,5 +17,6 @@ val_frames: 16            # global / own: whole validation frames per epoch
 with_edges: false         # own model: V_d as a second input channel
 scale: null               # e.g. [0.6, 1.25]: random zoom of training crops / patches (V_d re-run)
 relief: false             # with scale: depth relief about Z_EE scaled by the same factor (a cloth s x the size)
+relabel_radius: ${world.labels.label_radius}   # px: a zoomed crop's re-run V_d takes the label of a painted pixel this near
 num_workers: 0
 progress: true

@@ -18,6 +18,7 @@ corners:                 # corner analysis (src/unfolding/corners.py)
   tie_px: 1.0            # contour points within this of the extreme column tie for lateral point
   ring_px: 16            # edges leaving a lateral point: runs of edge pixels on this circle
   ring_width_px: 3       # a branch's pixels lie within this of the circle
+  branch_pad_px: 1.5     # a branch's angular span is widened by this arc on each side when its pixels are gathered
   inner_px: 7            # the followed inner edge starts outside this radius
   reach_px: 3            # ... and within inner_px + reach_px of the point
   min_px: 3              # branches with fewer pixels are noise
@@ -53,6 +54,7 @@ grasp:
   max_misses: 3          # grasps in a row that find no cloth (each aims further in) before a Shake
 follow:
   extension_px: 12       # Follow-Edge continues this far past the end of the visible hem
+  direction_points: 6    # ... in the direction of the hem's last this many path points
 spread:
   min_distance: 0.1      # m: the free hand is moved at least this far from the presenting hand
 tension:                 # after Unfold (this project's addition): pull the free hand outward while

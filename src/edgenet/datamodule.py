@@ -201,7 +201,7 @@ class EdgeDataModule(pl.LightningDataModule):
                  max_views: int | None = None, train_configurations: int | None = None, patch: int = 50, crop: int = 160, batch_size: int = 64,
                  train_batches: int = 200, val_patches: int = 8192, val_frames: int = 16,
                  with_edges: bool = False, scale: list | None = None, relief: bool = False,
-                 num_workers: int = 0, progress: bool = True):
+                 relabel_radius: float = 2.0, num_workers: int = 0, progress: bool = True):
         super().__init__()
         if mode not in ("patches", "crops"):
             raise ValueError(f"datamodule mode must be 'patches' or 'crops', got {mode!r}")
@@ -209,7 +209,8 @@ class EdgeDataModule(pl.LightningDataModule):
         self.kw = dict(seed=seed, val_fraction=val_fraction, max_configurations=max_configurations,
                        max_views=max_views, train_configurations=train_configurations, patch=patch, crop=crop, batch_size=batch_size,
                        train_batches=train_batches, val_patches=val_patches, val_frames=val_frames,
-                       with_edges=with_edges, scale=scale, relief=relief, num_workers=num_workers)
+                       with_edges=with_edges, scale=scale, relief=relief, relabel_radius=relabel_radius,
+                       num_workers=num_workers)
         self.progress = progress
         self.train_frames = self.val_frames = None
 
@@ -238,7 +239,7 @@ class EdgeDataModule(pl.LightningDataModule):
         else:
             self.train_ds = CropBatches(self.train_frames, self.pp, k["crop"], k["batch_size"],
                                         k["train_batches"], k["seed"], k["with_edges"], scale=k["scale"],
-                                        relief=k["relief"])
+                                        relief=k["relief"], relabel_radius=k["relabel_radius"])
             self.val_ds = BoxFrames(self.val_box_frames, self.pp, k["with_edges"])
 
     def set_epoch(self, epoch: int):

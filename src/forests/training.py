@@ -26,6 +26,9 @@ from .hough import HoughForest
 from .towel import ForestEdges, HoughCorner, corner_sample, edge_samples, lateral_corners
 
 log = logging.getLogger(__name__)
+# validation scores a forest's binary probability by its argmax (as edgenet.lit.ARGMAX): a
+# decision rule, not a tuned threshold
+ARGMAX = 0.5
 KINDS = ("forest_edges", "hough_corner")
 PHYSICAL, NONPHYSICAL = 1, 2
 
@@ -135,7 +138,7 @@ def score_edges(model: ForestEdges, ds: Dataset, configs, max_views, progress: b
         p = model.probabilities(c["depth"][v], vd)
         t_inf += time.perf_counter() - t0
         n_frames += 1
-        pred = (p > 0.5).astype(int)
+        pred = (p > ARGMAX).astype(int)
         for key in tp:
             truth = (c[key][v][vd] == PHYSICAL).astype(int)
             np.add.at(tp[key], (truth, pred), 1)
@@ -246,7 +249,7 @@ def score_corners(model: HoughCorner, ds: Dataset, configs, max_views, *, hit_ra
             t0 = time.perf_counter()
             p, (pr, pc), _ = model.predict(c["depth"][v], float(c["z_ee"][v]), side)
             t_inf += time.perf_counter() - t0
-            ok += int((p > 0.5) == seen)
+            ok += int((p > ARGMAX) == seen)
             n += 1
             pv.append(seen)
             if seen:

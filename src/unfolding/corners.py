@@ -119,7 +119,7 @@ def _branches(point, rows, cols, prob, contour_mask, cfg) -> list[Branch]:
     ang = np.arctan2(rr - r0, cc - c0) % (2 * np.pi)
     band = np.abs(dd - R) <= w
     out = []
-    pad = 1.5 / R
+    pad = float(cfg["branch_pad_px"]) / R
     for a, b in runs:
         a, b = a % (2 * np.pi), b % (2 * np.pi)
         if a <= b:

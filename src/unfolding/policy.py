@@ -317,7 +317,7 @@ class FoldingPolicy:
             path = np.asarray(best.path, float)
             ext = float(self.cfg["follow"]["extension_px"])
             if len(path) >= 2 and ext > 0:
-                d = path[-1] - path[max(0, len(path) - 6)]
+                d = path[-1] - path[max(0, len(path) - int(self.cfg["follow"]["direction_points"]))]
                 path = np.vstack([path, path[-1] + d / (np.linalg.norm(d) + 1e-9) * ext])
             pts = resample(path, n_path)
             pts = [self.inward(p, mask, inward) for p in pts]
