@@ -34,7 +34,7 @@ def summarise(results: list) -> dict:
         allok = sum(r["correct_all_steps"] for r in rs)
         st_n = sum(r["classified_steps"] for r in rs)
         st_k = sum(r["correct_steps"] for r in rs)
-        conf = np.zeros((5, 5), int)
+        conf = np.zeros((len(STATE_NAMES),) * 2, int)
         for r in rs:
             for s in r["steps"]:
                 for side in s.get("judged", []):
