@@ -189,3 +189,8 @@ def test_result_files_are_written_whole(tmp_path):
     plt.close(fig)
     assert cv2.imread(str(f)).shape == (20, 20, 3)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["curve.png", "strip.png", "table.txt"]
+    # as readable as a file open() makes (mkstemp's temp files are private)
+    umask = os.umask(0)
+    os.umask(umask)
+    for p in tmp_path.iterdir():
+        assert p.stat().st_mode & 0o777 == 0o666 & ~umask, p

@@ -25,6 +25,15 @@ def config_path(out, index: int) -> Path:
     return Path(out) / f"cfg_{index:06d}.npz"
 
 
+def usual_mode(tmp) -> None:
+    """mkstemp makes its file private (0600); a finished file gets the permissions that open()
+    would have given it (0666 less the umask), so that datasets, models and tables stay readable
+    by whoever could read the folder."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
+
+
 def _write_atomic(path, write, mode: str) -> None:
     """Write to a temp file in the same folder, fsync, then rename: a reader sees the old file or
     the whole new one, never a part."""
@@ -35,6 +44,7 @@ def _write_atomic(path, write, mode: str) -> None:
             write(f)
             f.flush()
             os.fsync(f.fileno())
+        usual_mode(tmp)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

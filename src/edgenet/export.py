@@ -11,6 +11,8 @@ from pathlib import Path
 import torch
 from torch import nn
 
+from clothsim.dataset import usual_mode
+
 from .perception import global_physical
 
 FORMAT = "edgenet-onnx/1"
@@ -76,6 +78,7 @@ def write_onnx(wrap: nn.Module, dummy, path, input_name: str, dynamic_axes: dict
             p.key, p.value = k, v
         onnx.checker.check_model(m, full_check=True)
         onnx.save(m, tmp)
+        usual_mode(tmp)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
