@@ -506,3 +506,32 @@ def test_weight_average_is_validated_chosen_and_exported(tiny_dataset, tmp_path,
                    *_short(f"init_from={out / 'checkpoints' / 'last.ckpt'}")))
     with pytest.raises(ValueError, match="ema_decay"):
         EdgeUNetModule(**{**hp, "ema_decay": 1.5})
+
+
+def test_scale_shift_validation_zooms_frames_and_their_labels(tiny_dataset):
+    """scripts/scale_shift_validation.py: s = 1 leaves a frame's band, V_d and exact labels as they
+    are; s = 1.25 makes the cloth 1.25x as wide and its relief about Z_EE 1.25x as deep."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    try:
+        from scale_shift_validation import zoom_frame
+    finally:
+        sys.path.pop(0)
+    from edgenet.frames import load_frames
+    from edgenet.preprocess import normalise
+
+    pp = Preprocess()
+    fr = load_frames(tiny_dataset, pp, progress=False)
+    depth, z, ex = fr.depth_mm[0].astype(np.float32) / 1000, float(fr.z_ee[0]), fr.exact[0]
+    d, vd, lab = zoom_frame(depth, ex, z, 1.0, pp, 1.0)
+    band = (depth > 0) & (np.abs(depth - z) <= pp.gamma)
+    np.testing.assert_allclose(d[band], depth[band])
+    assert not d[~band].any()
+    np.testing.assert_array_equal(vd, edges(depth, z, pp))
+    np.testing.assert_array_equal(lab[vd], ex[vd])
+    d2, vd2, lab2 = zoom_frame(depth, ex, z, 1.25, pp, 1.0)
+    x1, x2 = normalise(depth, z, pp), normalise(d2, z, pp)
+    span = lambda x: np.ptp(np.flatnonzero((x != pp.background).any(0)))  # noqa: E731  (cloth width, px)
+    assert span(x2) == pytest.approx(1.25 * span(x1), abs=2)
+    rel = lambda x: np.ptp(x[x != pp.background])  # noqa: E731  (relief about Z_EE, in gamma)
+    assert rel(x2) == pytest.approx(1.25 * rel(x1), rel=0.02)
+    assert set(np.unique(lab2[vd2])) <= {0, 1, 2} and (lab2[vd2] > 0).mean() > 0.5
