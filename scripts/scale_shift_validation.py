@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 import unfolding  # noqa: F401  (import-order guard: edgenet before mujoco)
 import cv2
@@ -25,11 +24,10 @@ import numpy as np
 from tqdm import tqdm
 
 from clothsim.configs import compose
-from edgenet.evaluation import validation_frames
+from edgenet.evaluation import edge_pipeline, validation_frames
 from edgenet.frames import PHYSICAL
 from edgenet.pipeline import fuse
 from edgenet.preprocess import cloth_box, edges
-from edgenet.runtime import OnnxPerception
 
 
 def zoom_frame(depth: np.ndarray, exact: np.ndarray, z: float, s: float, pp, radius: float):
@@ -60,13 +58,10 @@ def main(argv: list[str]) -> None:
     if any(not 0.2 <= s <= 3.0 for s in a.scales):
         sys.exit(f"--scales must lie in [0.2, 3], got {a.scales}")
     cfg = compose("evaluate", a.overrides)
-    paths = {k: cfg.models.get(k) for k in ("local", "global", "own") if cfg.models.get(k)}
-    missing = [f"models.{k}={v}" for k, v in paths.items() if not Path(v).is_file()]
-    if missing:
-        sys.exit("missing ONNX models: " + ", ".join(missing))
-    pipe = OnnxPerception(local=paths.get("local"), global_=paths.get("global"), own=paths.get("own"),
-                          beta=cfg.beta, threshold=cfg.threshold, threads=cfg.threads)
-    methods = tuple(m for m in ("local", "global", "own") if m in pipe.available)
+    try:
+        pipe, methods = edge_pipeline(cfg)
+    except (FileNotFoundError, ValueError) as e:
+        sys.exit(str(e))
     radius = float(cfg.world.labels.exact_radius)
     val = validation_frames(cfg, pipe.pp)
     print(f"{cfg.validation.dataset_dir}: {len(val)} validation frames zoomed by s; % of scored edge pixels "

@@ -12,24 +12,18 @@ model at evaluate.yaml's beta. Nothing here is chosen on cloths a-d.
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import unfolding  # noqa: F401  (import-order guard: edgenet before mujoco)
 from clothsim.configs import compose
-from edgenet.evaluation import frame_probabilities, score_methods, validation_frames
-from edgenet.runtime import OnnxPerception
+from edgenet.evaluation import edge_pipeline, frame_probabilities, score_methods, validation_frames
 
 
 def main(overrides: list[str]) -> None:
     cfg = compose("evaluate", overrides)
-    paths = {k: cfg.models.get(k) for k in ("local", "global", "own")}
-    paths = {k: v for k, v in paths.items() if v}
-    missing = [f"models.{k}={v}" for k, v in paths.items() if not Path(v).is_file()]
-    if missing:
-        sys.exit("missing ONNX models: " + ", ".join(missing))
-    pipe = OnnxPerception(local=paths.get("local"), global_=paths.get("global"), own=paths.get("own"),
-                          beta=cfg.beta, threshold=cfg.threshold, threads=cfg.threads)
-    methods = tuple(m for m in ("local", "global", "own") if m in pipe.available)
+    try:
+        pipe, methods = edge_pipeline(cfg)
+    except (FileNotFoundError, ValueError) as e:
+        sys.exit(str(e))
     val = validation_frames(cfg, pipe.pp)
     per_frame = frame_probabilities(pipe, val, methods, desc="validation frames")
     print(f"{cfg.validation.dataset_dir}: {len(val)} validation frames, beta {cfg.beta}; % of edge pixels right")

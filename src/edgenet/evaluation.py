@@ -123,6 +123,25 @@ def _fmt(v):
     return "  -  " if v is None or v != v else f"{100 * v:5.1f}"
 
 
+def edge_pipeline(cfg):
+    """(OnnxPerception over the config's exported edge models models.local / global / own,
+    the methods it has); a missing file is an error that names it."""
+    from pathlib import Path
+
+    from .runtime import OnnxPerception
+
+    paths = {k: Path(v) for k in ("local", "global", "own") if (v := cfg.models.get(k))}
+    missing = [f"models.{k}={p}" for k, p in paths.items() if not p.is_file()]
+    if missing:
+        raise FileNotFoundError("missing ONNX models (train them with train.py, or point models.<name> at "
+                                "an export): " + ", ".join(missing))
+    if not paths:
+        raise ValueError("no edge model given: set models.local, models.global or models.own")
+    pipe = OnnxPerception(local=paths.get("local"), global_=paths.get("global"), own=paths.get("own"),
+                          beta=cfg.beta, threshold=cfg.threshold, threads=cfg.threads)
+    return pipe, tuple(m for m in ("local", "global", "own") if m in pipe.available)
+
+
 def validation_frames(cfg, pp):
     """The training towel's validation frames that choose beta: cfg.validation.frames evenly
     spaced frames of the validation configurations, split as train.py splits them."""
@@ -143,7 +162,6 @@ def run_perception(cfg, extra: dict | None = None) -> dict:
     from pathlib import Path
 
     from .frames import load_frames
-    from .runtime import OnnxPerception
     from .viz import edge_panel, save_png
 
     log = logging.getLogger("evaluate")
@@ -154,9 +172,7 @@ def run_perception(cfg, extra: dict | None = None) -> dict:
     if missing:
         raise FileNotFoundError("missing ONNX models (train them with train.py, or point models.<name> at "
                                 "an export): " + ", ".join(missing))
-    pipe = OnnxPerception(local=paths.get("local"), global_=paths.get("global"), own=paths.get("own"),
-                          beta=cfg.beta, threshold=cfg.threshold, threads=cfg.threads)
-    methods = tuple(m for m in ("local", "global", "own") if m in pipe.available)
+    pipe, methods = edge_pipeline(cfg)
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     train_seeds = set()
