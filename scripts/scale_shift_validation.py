@@ -24,6 +24,7 @@ import numpy as np
 from tqdm import tqdm
 
 from clothsim.configs import compose
+from edgenet.datamodule import carry_labels
 from edgenet.evaluation import edge_pipeline, validation_frames
 from edgenet.frames import PHYSICAL
 from edgenet.pipeline import fuse
@@ -42,12 +43,7 @@ def zoom_frame(depth: np.ndarray, exact: np.ndarray, z: float, s: float, pp, rad
     d = cv2.warpAffine(d, M, (W, H), flags=cv2.INTER_NEAREST, borderValue=0.0)
     lab = cv2.warpAffine(exact, M, (W, H), flags=cv2.INTER_NEAREST, borderValue=0)
     vd = edges(d, z, pp)
-    has = lab > 0
-    dist, idx = cv2.distanceTransformWithLabels((~has).astype(np.uint8), cv2.DIST_L2, 3,
-                                                labelType=cv2.DIST_LABEL_PIXEL)
-    lut = np.zeros(int(idx.max()) + 1, lab.dtype)
-    lut[idx[has]] = lab[has]
-    return d, vd, np.where(vd & (dist <= radius), lut[idx], 0)
+    return d, vd, carry_labels(vd, lab, radius)
 
 
 def main(argv: list[str]) -> None:

@@ -42,7 +42,12 @@ def relabel_edges(x: np.ndarray, labels: np.ndarray, pp: Preprocess, radius: flo
     """After resizing a crop: V_d from Canny on the resized input (as inference would compute it)
     and each new edge pixel labelled with the class of the nearest old labelled pixel within
     `radius` px (0 = not an edge / ignored)."""
-    vd = input_edges(x, pp)
+    return carry_labels(input_edges(x, pp), labels, radius)
+
+
+def carry_labels(vd: np.ndarray, labels: np.ndarray, radius: float) -> np.ndarray:
+    """Each pixel of the edge set vd labelled with the class of the nearest labelled pixel of
+    `labels` within `radius` px (0 = none that near)."""
     lab = labels > 0
     if not lab.any() or not vd.any():
         return np.zeros_like(labels)

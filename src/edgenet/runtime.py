@@ -14,14 +14,20 @@ FORMAT = "edgenet-onnx/1"
 KINDS = {"local": "local_patch", "global": "global_fcn", "own": "edge_unet"}
 
 
+def _positive_int(name: str, v, what: str) -> int:
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+        raise ValueError(f"{name} must be {what}, got {v!r}")
+    return int(v)
+
+
 def _session(path, expect_kind: str, threads: int | None):
     import onnxruntime as ort
 
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"ONNX model {path} does not exist")
-    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1):
-        raise ValueError(f"threads must be None or an integer >= 1, got {threads!r}")
+    if threads is not None:
+        _positive_int("threads", threads, "None or an integer >= 1")
     so = ort.SessionOptions()
     if threads:
         so.intra_op_num_threads = int(threads)
@@ -45,9 +51,7 @@ class OnnxPerception(EdgePipeline):
     def __init__(self, *, local=None, global_=None, own=None, beta: float, threshold: float,
                  threads: int | None = None, batch: int = 1024):
         self.beta, self.threshold = check_fusion(beta, threshold)
-        if isinstance(batch, bool) or not isinstance(batch, (int, np.integer)) or batch < 1:
-            raise ValueError(f"batch must be an integer >= 1 (patches per onnxruntime call), got {batch!r}")
-        self.batch = int(batch)
+        self.batch = _positive_int("batch", batch, "an integer >= 1 (patches per onnxruntime call)")
         self.sessions, pps = {}, set()
         for name, p in (("local", local), ("global", global_), ("own", own)):
             if p is None:
