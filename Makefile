@@ -6,7 +6,7 @@ export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= osmesa
 STAMP := $(VENV)/.installed
 
-.PHONY: paper-data models reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own train-scale train-scale-local train-scale-own train-scale-global evaluate bench-perception plots dataset-size table3 bench-forests train-forest-edges train-hough-corner state-data train-corner-state train-corner-state-ensemble train-corner-locator grasp-aim lateral-accuracy
+.PHONY: paper-data models reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own train-scale train-scale-local train-scale-own train-scale-global train-scale-own-seed1 export-own-pair export-own-flip evaluate bench-perception plots dataset-size table3 bench-forests train-forest-edges train-hough-corner state-data train-corner-state train-corner-state-ensemble train-corner-locator grasp-aim lateral-accuracy
 
 $(STAMP): pyproject.toml
 	@if ! ldconfig -p | grep -q libOSMesa; then \
@@ -124,14 +124,34 @@ train-scale-local: $(STAMP) paper-data
 train-scale-own: $(STAMP) paper-data
 	$(SCALE_TRAIN) model=edge_unet hydra.run.dir=outputs/runs/edge_unet_scale
 
+# a second own model: the same recipe with another initialisation (seed=1; datamodule.seed=0 keeps
+# the validation split and the training crops of edge_unet_scale)
+train-scale-own-seed1: $(STAMP) paper-data
+	$(SCALE_TRAIN) model=edge_unet seed=1 datamodule.seed=0 hydra.run.dir=outputs/runs/edge_unet_scale_seed1
+
+# The own model that evaluate and reproduce read: one ONNX whose P(physical) is the mean of the two
+# own-model runs' (outputs/runs/edge_unet_pair; chosen on the training towel's validation frames).
+OWN_PAIR = outputs/runs/edge_unet_scale outputs/runs/edge_unet_scale_seed1
+export-own-pair: $(STAMP)
+	@for d in $(OWN_PAIR); do ls $$d/checkpoints/best-*.ckpt >/dev/null 2>&1 || \
+	  { echo "missing $$d/checkpoints/best-*.ckpt: make train-scale-own train-scale-own-seed1 first"; exit 1; }; done
+	$(PY) scripts/export_own_average.py $(foreach d,$(OWN_PAIR),$(firstword $(wildcard $(d)/checkpoints/best-*.ckpt))) \
+	  --out outputs/runs/edge_unet_pair/model.onnx
+
+# the own model read on the frame and on its mirror image, averaged (test-time flip; tried, not
+# adopted) as one ONNX model (outputs/runs/edge_unet_flip/model.onnx; evaluate with models.own=<it>)
+export-own-flip: $(STAMP)
+	$(PY) scripts/export_own_average.py $(call best,edge_unet_scale) --flip --out outputs/runs/edge_unet_flip/model.onnx
+
 # the global FCN with the same recipe, into global_fcn (the run evaluate.py reads)
 train-scale-global: $(STAMP) paper-data
 	$(SCALE_TRAIN) model=global_fcn hydra.run.dir=outputs/runs/global_fcn
 
-train-scale: train-scale-local train-scale-own train-scale-global
+train-scale: train-scale-local train-scale-own train-scale-own-seed1 train-scale-global
+	$(MAKE) export-own-pair
 
 # Seed 003 Table 3 on cloths a-d (test frames generated on first use) + accuracy vs beta.
-EVAL_MODELS ?= models.local=outputs/runs/local_patch_scale/model.onnx models.own=outputs/runs/edge_unet_scale/model.onnx
+EVAL_MODELS ?= models.local=outputs/runs/local_patch_scale/model.onnx models.own=outputs/runs/edge_unet_pair/model.onnx
 evaluate: $(STAMP)
 	$(PY) evaluate.py $(EVAL_MODELS) stages=[table3]
 
@@ -141,8 +161,8 @@ evaluate: $(STAMP)
 # Needs the trained models (make table3).
 REPRO = outputs/reproduce
 reproduce: $(STAMP)
-	@for f in outputs/runs/local_patch_scale/model.onnx outputs/runs/global_fcn/model.onnx outputs/runs/edge_unet_scale/model.onnx outputs/runs/corner_state/model.onnx outputs/runs/corner_locator/model.onnx; do \
-	  test -f $$f || { echo "missing $$f: train the models first (make -j2 models TRAIN_MINUTES=45 TRAIN_THREADS=1, about 2.5 hours on 2 cores)"; exit 1; }; done
+	@for f in outputs/runs/local_patch_scale/model.onnx outputs/runs/global_fcn/model.onnx outputs/runs/edge_unet_pair/model.onnx outputs/runs/corner_state/model.onnx outputs/runs/corner_locator/model.onnx; do \
+	  test -f $$f || { echo "missing $$f: train the models first (make -j2 models TRAIN_MINUTES=45 TRAIN_THREADS=1, about 3 hours on 2 cores)"; exit 1; }; done
 	time $(PY) evaluate.py $(EVAL_MODELS) stages=[episodes] episodes.attempts=20 'episodes.methods=[own,oracle]' out=$(REPRO)/p20
 	time $(PY) evaluate.py $(EVAL_MODELS) stages=[episodes] episodes.attempts=100 \
 	  episodes.first_seed=200000 'episodes.methods=[own,oracle]' 'episodes.cloths=[a,b,c,d]' out=$(REPRO)/p100
@@ -224,7 +244,7 @@ table3: $(STAMP)
 
 # Every model that `make reproduce` reads, with the recipes of the README's "The models" (the three edge
 # models, the corner-state classifier and the corner locator): `make -j2 models TRAIN_MINUTES=45
-# TRAIN_THREADS=1` runs two at a time, about 2.5 h on 2 cores.
+# TRAIN_THREADS=1` runs two at a time, about 3 h on 2 cores.
 models: train-scale train-corner-state train-corner-locator
 
 clean-data:

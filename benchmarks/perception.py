@@ -29,6 +29,8 @@ def main():
     ap.add_argument("--local", default=str(ROOT / "outputs/runs/local_patch_scale"), help="train.py run dir")
     ap.add_argument("--global", dest="global_", default=str(ROOT / "outputs/runs/global_fcn"))
     ap.add_argument("--own", default=str(ROOT / "outputs/runs/edge_unet_scale"))
+    ap.add_argument("--own-average", default=str(ROOT / "outputs/runs/edge_unet_flip/model.onnx"),
+                    help="an averaged own-model ONNX (scripts/export_own_average.py), timed beside the rest if it exists")
     ap.add_argument("--dataset", default=str(ROOT / "data/paper_train_s0"))
     ap.add_argument("--frames", type=int, default=10)
     ap.add_argument("--threads", type=int, default=2)
@@ -54,6 +56,9 @@ def main():
     onnx_p = OnnxPerception(local=dirs["local_patch"] / "model.onnx", global_=dirs["global_fcn"] / "model.onnx",
                             own=dirs["edge_unet"] / "model.onnx", threads=a.threads, beta=ev["beta"],
                             threshold=ev["threshold"])
+    avg_p = None
+    if Path(a.own_average).is_file():
+        avg_p = OnnxPerception(own=a.own_average, threads=a.threads, beta=ev["beta"], threshold=ev["threshold"])
     fr = load_frames(a.dataset, pp, configurations=a.frames, views=1, progress=False)
     frames = [(fr.depth_mm[i].astype(np.float32) / 1000, float(fr.z_ee[i])) for i in range(len(fr))]
     n_edges = [int(edges(d, z, pp).sum()) for d, z in frames]
@@ -81,9 +86,22 @@ def main():
                 ts.append(time.perf_counter() - t)
             res[(name, method)] = p(ts, 50)
             print(f"  {name:12s} {method:6s} p50 {p(ts, 50):8.1f}  p90 {p(ts, 90):8.1f}")
+    if avg_p is not None:
+        avg_p.probabilities(*frames[0], ("own",))
+        ts = []
+        for d, z in frames:
+            t = time.perf_counter()
+            avg_p.probabilities(d, z, ("own",))
+            ts.append(time.perf_counter() - t)
+        res[("onnxruntime", "own_avg")] = p(ts, 50)
+        print(f"  {'onnxruntime':12s} own averaged ({Path(a.own_average).parent.name}) p50 {p(ts, 50):8.1f}  p90 {p(ts, 90):8.1f}")
     for name in ("torch", "onnxruntime"):
         print(f"  {name}: fused / own = {res[(name, 'fused')] / res[(name, 'own')]:.1f}x")
     print(f"  own model onnxruntime p50 {res[('onnxruntime', 'own')]:.1f} ms (target <= 50 ms)")
+    if avg_p is not None:
+        r = res[("onnxruntime", "own_avg")]
+        print(f"  own averaged onnxruntime p50 {r:.1f} ms (target <= 50 ms): averaged / own = "
+              f"{r / res[('onnxruntime', 'own')]:.2f}x, fused / averaged = {res[('onnxruntime', 'fused')] / r:.1f}x")
 
     print("\n2. local detector: dense (dilated) vs batched patches, same pixels")
     net = mods["local_patch"].net.eval()

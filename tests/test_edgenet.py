@@ -535,3 +535,48 @@ def test_scale_shift_validation_zooms_frames_and_their_labels(tiny_dataset):
     rel = lambda x: np.ptp(x[x != pp.background])  # noqa: E731  (relief about Z_EE, in gamma)
     assert rel(x2) == pytest.approx(1.25 * rel(x1), rel=0.02)
     assert set(np.unique(lab2[vd2])) <= {0, 1, 2} and (lab2[vd2] > 0).mean() > 0.5
+
+
+def test_own_average_export_is_the_mean_of_members_and_mirrors(tiny_dataset, tmp_path):
+    """scripts/export_own_average.py: one edge_unet ONNX = the mean P(physical) of its members'
+    nets, each also read on the mirrored frame with flip; the runtime reads it as an own model."""
+    from omegaconf import OmegaConf
+
+    from edgenet.export import export_own_average
+    from edgenet.lit import MODULES, load_checkpoint
+    from edgenet.runtime import OnnxPerception
+
+    def save(model, seed, name):
+        hp = OmegaConf.to_container(_train_cfg(tiny_dataset, tmp_path, f"model={model}").model, resolve=True)
+        hp.pop("_target_"), hp.pop("_convert_")
+        torch.manual_seed(seed)
+        m = MODULES[hp["net"]["name"]](**hp)
+        torch.save({"hyper_parameters": dict(m.hparams), "state_dict": m.state_dict()}, tmp_path / name)
+        return tmp_path / name
+
+    a, b = save("edge_unet", 0, "a.ckpt"), save("edge_unet", 1, "b.ckpt")
+    nets = [load_checkpoint(p).net.eval() for p in (a, b)]
+    mult = nets[0].multiple
+    x = torch.from_numpy(np.random.default_rng(0).random((1, 2, 2 * mult, 3 * mult)).astype(np.float32))
+    with torch.no_grad():
+        plain = [torch.softmax(n(x), 1)[:, 1].numpy() for n in nets]
+        mirror = [torch.softmax(n(x.flip(3)), 1)[:, 1].flip(2).numpy() for n in nets]
+    assert not np.allclose(plain[0], plain[1], atol=1e-3)     # the members differ, so the mean is a test
+    assert not np.allclose(plain[0], mirror[0], atol=1e-3)    # and an untrained net is not mirror-symmetric
+    import onnxruntime as ort
+
+    def run(path):
+        return ort.InferenceSession(str(path)).run(None, {"x": x.numpy()})[0]
+
+    np.testing.assert_allclose(run(export_own_average([a], tmp_path / "f.onnx", flip=True)),
+                               (plain[0] + mirror[0]) / 2, atol=1e-5)
+    np.testing.assert_allclose(run(export_own_average([a, b], tmp_path / "ab.onnx", flip=False)),
+                               (plain[0] + plain[1]) / 2, atol=1e-5)
+    both = export_own_average([a, b], tmp_path / "abf.onnx", flip=True)
+    np.testing.assert_allclose(run(both), np.mean(plain + mirror, 0), atol=1e-5)
+    assert OnnxPerception(own=both, beta=0.6, threshold=0.5).available == ("own",)
+    with pytest.raises(ValueError, match="at least 2"):
+        export_own_average([a], tmp_path / "one.onnx", flip=False)
+    with pytest.raises(ValueError, match="local_patch"):
+        export_own_average([a, save("local_patch", 0, "l.ckpt")], tmp_path / "bad.onnx", flip=True)
+    assert not (tmp_path / "one.onnx").exists() and not (tmp_path / "bad.onnx").exists()

@@ -41,6 +41,47 @@ class _OwnProb(_GlobalProb):
         return torch.softmax(self.net(x), 1)[:, 1]
 
 
+class _OwnMean(nn.Module):
+    """The mean P(physical) of several own-model nets, each also read on the mirrored frame when
+    flip is set (training crops are mirrored at random, so every net is trained for both)."""
+
+    def __init__(self, nets, flip: bool):
+        super().__init__()
+        self.nets, self.flip = nn.ModuleList(nets), bool(flip)
+
+    def forward(self, x):
+        ps = [torch.softmax(n(x), 1)[:, 1] for n in self.nets]
+        if self.flip:
+            xm = torch.flip(x, dims=[3])
+            ps += [torch.flip(torch.softmax(n(xm), 1)[:, 1], dims=[2]) for n in self.nets]
+        return torch.stack(ps).mean(0)
+
+
+def export_own_average(checkpoints, path, *, flip: bool, opset: int = 17) -> Path:
+    """One own-model ONNX (kind edge_unet, read by the runtime like any own model) whose output is
+    the mean P(physical) of the checkpoints' nets and, with flip, of their readings of the
+    mirrored frame. The members must share the preprocessing and the input multiple."""
+    from .lit import load_checkpoint
+
+    checkpoints = [Path(c) for c in checkpoints]
+    if not checkpoints or (len(checkpoints) == 1 and not flip):
+        raise ValueError("give at least 2 edge_unet checkpoints, or 1 with flip=True "
+                         f"(got {len(checkpoints)}, flip={flip})")
+    mods = [load_checkpoint(c) for c in checkpoints]
+    for c, m in zip(checkpoints, mods):
+        if m.kind != "edge_unet":
+            raise ValueError(f"{c} holds a {m.kind!r} model; only edge_unet (own) checkpoints average")
+    pp, mult = mods[0].pp.to_dict(), mods[0].net.multiple
+    for c, m in zip(checkpoints[1:], mods[1:]):
+        if m.pp.to_dict() != pp or m.net.multiple != mult:
+            raise ValueError(f"{c} was trained with other preprocessing or input multiple than {checkpoints[0]}")
+    wrap = _OwnMean([m.net.eval() for m in mods], flip)
+    meta = {"format": FORMAT, "kind": "edge_unet", "preprocess": json.dumps(pp), "patch": "0",
+            "multiple": str(mult), "members": json.dumps([str(c) for c in checkpoints]), "flip": str(bool(flip))}
+    return write_onnx(wrap, torch.zeros(1, 2, 2 * mult, 3 * mult), path, "x",
+                      {"x": {2: "h", 3: "w"}, "prob": {1: "h", 2: "w"}}, meta, opset)
+
+
 def export_module(module, path, opset: int = 17) -> Path:
     """Write module (an edgenet LightningModule, eval mode) to path atomically; check the graph."""
     kind = module.kind
