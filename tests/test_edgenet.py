@@ -580,3 +580,31 @@ def test_own_average_export_is_the_mean_of_members_and_mirrors(tiny_dataset, tmp
     with pytest.raises(ValueError, match="local_patch"):
         export_own_average([a, save("local_patch", 0, "l.ckpt")], tmp_path / "bad.onnx", flip=True)
     assert not (tmp_path / "one.onnx").exists() and not (tmp_path / "bad.onnx").exists()
+
+
+def test_mirror_average_reads_the_mirrored_frames_pixel():
+    """scripts/mirror_average.py: each V_d pixel averages its own P with the mirrored frame's P at
+    the mirrored pixel; pixels the mirrored V_d lacks keep their plain reading."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    try:
+        from mirror_average import Mirrored
+    finally:
+        sys.path.pop(0)
+
+    class Fake:   # V_d: row 1 at columns 0, 1, 3; P = column / 10, + 0.5 where the frame is mirrored
+        def probabilities(self, depth, z_ee, methods):
+            vd = np.zeros((3, 4), bool)
+            mirrored = depth[0, 0] == 1.0
+            vd[1, [0, 1, 3] if not mirrored else [0, 2]] = True   # mirrors columns 3 and 1, not 0
+            if mirrored:
+                vd[2, 2] = True                                     # only in the mirrored frame
+            r, c = np.nonzero(vd)
+            return vd, {"own": c / 10 + (0.5 if mirrored else 0.0)}
+
+    depth = np.zeros((3, 4), np.float32)
+    depth[0, 3] = 1.0                       # so that the mirrored frame has depth[0, 0] == 1
+    vd, p = Mirrored(Fake()).probabilities(depth, 0.0, ("own",))
+    # pixel (1, c) pairs with the mirrored frame's (1, 3 - c), read as (3 - c) / 10 + 0.5;
+    # (1, 0) has no partner (the mirrored V_d lacks (1, 3)) and keeps its plain 0.0
+    np.testing.assert_allclose(p["own"], [0.0, (0.1 + 0.7) / 2, (0.3 + 0.5) / 2])
+    assert vd.sum() == 3
