@@ -29,7 +29,7 @@ def main():
     ap.add_argument("--local", default=str(ROOT / "outputs/runs/local_patch_scale"), help="train.py run dir")
     ap.add_argument("--global", dest="global_", default=str(ROOT / "outputs/runs/global_fcn"))
     ap.add_argument("--own", default=str(ROOT / "outputs/runs/edge_unet_scale"))
-    ap.add_argument("--own-average", default=str(ROOT / "outputs/runs/edge_unet_flip/model.onnx"),
+    ap.add_argument("--own-average", default=str(ROOT / "outputs/runs/edge_unet_pair/model.onnx"),
                     help="an averaged own-model ONNX (scripts/export_own_average.py), timed beside the rest if it exists")
     ap.add_argument("--dataset", default=str(ROOT / "data/paper_train_s0"))
     ap.add_argument("--frames", type=int, default=10)
@@ -73,6 +73,28 @@ def main():
         for k in pt:
             worst[k] = max(worst.get(k, 0.0), float(np.abs(pt[k] - po[k]).max()))
     print("  " + ", ".join(f"{k} {v:.1e}" for k, v in worst.items()) + " (target <= 1e-4)")
+
+    if avg_p is not None:   # the averaged export against its members' Lightning networks, averaged alike
+        import json
+
+        from edgenet.perception import prob_own_box
+        meta = avg_p.sessions["own"][0].get_modelmeta().custom_metadata_map
+        members = [load_checkpoint(c).net.eval() for c in json.loads(meta["members"])]
+        flip = meta.get("flip") == "True"
+
+        class MeanOfMembers(Perception):
+            def _own(self, xb, vb):
+                ps = [prob_own_box(n, xb, vb) for n in members]
+                if flip:
+                    ps += [prob_own_box(n, np.ascontiguousarray(xb[:, ::-1]), np.ascontiguousarray(vb[:, ::-1]))[:, ::-1]
+                           for n in members]
+                return np.mean(ps, 0)
+
+        ref = MeanOfMembers(pp, own=members[0], beta=ev["beta"], threshold=ev["threshold"])
+        worst_avg = max(float(np.abs(ref.probabilities(d, z, ("own",))[1]["own"]
+                                     - avg_p.probabilities(d, z, ("own",))[1]["own"]).max()) for d, z in frames)
+        print(f"  own averaged ({len(members)} members, flip {flip}) vs the mean of its members' networks "
+              f"{worst_avg:.1e} (target <= 1e-4)")
 
     print("\n1. perception of one frame (all edge pixels), ms")
     res = {}
