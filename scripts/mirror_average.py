@@ -17,8 +17,7 @@ import sys
 import numpy as np
 
 import unfolding  # noqa: F401  (import-order guard: edgenet before mujoco)
-from clothsim.configs import compose
-from edgenet.evaluation import edge_pipeline, ensure_test_dataset, frame_probabilities, score_methods, validation_frames
+from edgenet.evaluation import ensure_test_dataset, frame_probabilities, score_methods, script_pipeline, validation_frames
 from edgenet.frames import load_frames
 
 
@@ -46,11 +45,7 @@ class Mirrored:
 
 
 def main(overrides: list[str]) -> None:
-    cfg = compose("evaluate", overrides)
-    try:
-        pipe, methods = edge_pipeline(cfg)
-    except (FileNotFoundError, ValueError) as e:
-        sys.exit(str(e))
+    cfg, pipe, methods = script_pipeline(overrides)
     sets = [("validation", validation_frames(cfg, pipe.pp))]
     sets += [(k, load_frames(ensure_test_dataset(cfg, k), pipe.pp, progress=False)) for k in cfg.cloths]
     print(f"% of edge pixels right (beta {cfg.beta}); validation: painted / exact labels, cloths: exact labels")

@@ -23,9 +23,8 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from clothsim.configs import compose
 from edgenet.datamodule import carry_labels
-from edgenet.evaluation import edge_pipeline, validation_frames
+from edgenet.evaluation import script_pipeline, validation_frames
 from edgenet.frames import PHYSICAL
 from edgenet.pipeline import fuse
 from edgenet.preprocess import cloth_box, edges
@@ -53,11 +52,7 @@ def main(argv: list[str]) -> None:
     a = ap.parse_args(argv)
     if any(not 0.2 <= s <= 3.0 for s in a.scales):
         sys.exit(f"--scales must lie in [0.2, 3], got {a.scales}")
-    cfg = compose("evaluate", a.overrides)
-    try:
-        pipe, methods = edge_pipeline(cfg)
-    except (FileNotFoundError, ValueError) as e:
-        sys.exit(str(e))
+    cfg, pipe, methods = script_pipeline(a.overrides)
     radius = float(cfg.world.labels.exact_radius)
     val = validation_frames(cfg, pipe.pp)
     print(f"{cfg.validation.dataset_dir}: {len(val)} validation frames zoomed by s; % of scored edge pixels "

@@ -14,16 +14,11 @@ from __future__ import annotations
 import sys
 
 import unfolding  # noqa: F401  (import-order guard: edgenet before mujoco)
-from clothsim.configs import compose
-from edgenet.evaluation import edge_pipeline, frame_probabilities, score_methods, validation_frames
+from edgenet.evaluation import frame_probabilities, score_methods, script_pipeline, validation_frames
 
 
 def main(overrides: list[str]) -> None:
-    cfg = compose("evaluate", overrides)
-    try:
-        pipe, methods = edge_pipeline(cfg)
-    except (FileNotFoundError, ValueError) as e:
-        sys.exit(str(e))
+    cfg, pipe, methods = script_pipeline(overrides)
     val = validation_frames(cfg, pipe.pp)
     per_frame = frame_probabilities(pipe, val, methods, desc="validation frames")
     print(f"{cfg.validation.dataset_dir}: {len(val)} validation frames, beta {cfg.beta}; % of edge pixels right")

@@ -142,6 +142,21 @@ def edge_pipeline(cfg):
     return pipe, tuple(m for m in ("local", "global", "own") if m in pipe.available)
 
 
+def script_pipeline(overrides):
+    """(evaluate config composed with overrides, edge_pipeline(cfg)) for the diagnostic scripts; a
+    missing or bad model file ends the script with the error's message instead of a traceback."""
+    import sys
+
+    from clothsim.configs import compose
+
+    cfg = compose("evaluate", list(overrides))
+    try:
+        pipe, methods = edge_pipeline(cfg)
+    except (FileNotFoundError, ValueError) as e:
+        sys.exit(str(e))
+    return cfg, pipe, methods
+
+
 def validation_frames(cfg, pp):
     """The training towel's validation frames that choose beta: cfg.validation.frames evenly
     spaced frames of the validation configurations, split as train.py splits them."""
