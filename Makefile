@@ -131,12 +131,11 @@ train-scale-own-seed1: $(STAMP) paper-data
 
 # The own model that evaluate and reproduce read: one ONNX whose P(physical) is the mean of the two
 # own-model runs' (outputs/runs/edge_unet_pair; chosen on the training towel's validation frames).
-OWN_PAIR = outputs/runs/edge_unet_scale outputs/runs/edge_unet_scale_seed1
+OWN_PAIR = edge_unet_scale edge_unet_scale_seed1
 export-own-pair: $(STAMP)
-	@for d in $(OWN_PAIR); do ls $$d/checkpoints/best-*.ckpt >/dev/null 2>&1 || \
-	  { echo "missing $$d/checkpoints/best-*.ckpt: make train-scale-own train-scale-own-seed1 first"; exit 1; }; done
-	$(PY) scripts/export_own_average.py $(foreach d,$(OWN_PAIR),$(firstword $(wildcard $(d)/checkpoints/best-*.ckpt))) \
-	  --out outputs/runs/edge_unet_pair/model.onnx
+	@for r in $(OWN_PAIR); do ls outputs/runs/$$r/checkpoints/best-*.ckpt >/dev/null 2>&1 || \
+	  { echo "missing outputs/runs/$$r/checkpoints/best-*.ckpt: make train-scale-own train-scale-own-seed1 first"; exit 1; }; done
+	$(PY) scripts/export_own_average.py $(foreach r,$(OWN_PAIR),$(call best,$(r))) --out outputs/runs/edge_unet_pair/model.onnx
 
 # the own model read on the frame and on its mirror image, averaged (test-time flip; tried, not
 # adopted) as one ONNX model (outputs/runs/edge_unet_flip/model.onnx; evaluate with models.own=<it>)

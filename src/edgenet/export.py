@@ -75,11 +75,19 @@ def export_own_average(checkpoints, path, *, flip: bool, opset: int = 17) -> Pat
     for c, m in zip(checkpoints[1:], mods[1:]):
         if m.pp.to_dict() != pp or m.net.multiple != mult:
             raise ValueError(f"{c} was trained with other preprocessing or input multiple than {checkpoints[0]}")
-    wrap = _OwnMean([m.net.eval() for m in mods], flip)
-    meta = {"format": FORMAT, "kind": "edge_unet", "preprocess": json.dumps(pp), "patch": "0",
-            "multiple": str(mult), "members": json.dumps([str(c) for c in checkpoints]), "flip": str(bool(flip))}
-    return write_onnx(wrap, torch.zeros(1, 2, 2 * mult, 3 * mult), path, "x",
-                      {"x": {2: "h", 3: "w"}, "prob": {1: "h", 2: "w"}}, meta, opset)
+    meta = {**_meta(mods[0]), "members": json.dumps([str(c) for c in checkpoints]), "flip": str(bool(flip))}
+    return write_onnx(_OwnMean([m.net.eval() for m in mods], flip), torch.zeros(1, 2, 2 * mult, 3 * mult),
+                      path, "x", _IMAGE_AXES, meta, opset)
+
+
+_IMAGE_AXES = {"x": {2: "h", 3: "w"}, "prob": {1: "h", 2: "w"}}   # the FCNs' input and output sizes vary
+
+
+def _meta(module) -> dict:
+    """The runtime's metadata for an exported module: format, kind, preprocessing, patch and input multiple."""
+    net = module.net
+    return {"format": FORMAT, "kind": module.kind, "preprocess": json.dumps(module.pp.to_dict()),
+            "patch": str(getattr(net, "patch", 0)), "multiple": str(getattr(net, "multiple", 1))}
 
 
 def export_module(module, path, opset: int = 17) -> Path:
@@ -93,11 +101,9 @@ def export_module(module, path, opset: int = 17) -> Path:
         ch = 1 if kind == "global_fcn" else 2
         wrap = _GlobalProb(net) if kind == "global_fcn" else _OwnProb(net)
         dummy = torch.zeros(1, ch, 2 * net.multiple, 3 * net.multiple)
-        names = {"x": {2: "h", 3: "w"}, "prob": {1: "h", 2: "w"}}
+        names = _IMAGE_AXES
         inp = "x"
-    meta = {"format": FORMAT, "kind": kind, "preprocess": json.dumps(module.pp.to_dict()),
-            "patch": str(getattr(net, "patch", 0)), "multiple": str(getattr(net, "multiple", 1))}
-    return write_onnx(wrap, dummy, path, inp, names, meta, opset)
+    return write_onnx(wrap, dummy, path, inp, names, _meta(module), opset)
 
 
 def write_onnx(wrap: nn.Module, dummy, path, input_name: str, dynamic_axes: dict, meta: dict,
