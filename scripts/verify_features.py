@@ -18,7 +18,7 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from clothsim.configs import compose
-from unfolding.policy import overhang_px, rect_fill, symmetry
+from unfolding.policy import overhang_px, rect_fill, span_symmetry, symmetry
 from verify_thresholds import judge
 
 
@@ -36,20 +36,26 @@ def load(path):
             r["mask"], r["gu"], r["gv"] = crop, g[:, 0] - x0, g[:, 1] - y0
         else:
             r["mask"] = None
+        # the hands' span in metres (files written before it was stored have none)
+        r["span_m"] = float(np.linalg.norm(np.diff(z[f"hands{i}"], axis=0))) if f"hands{i}" in z else float("nan")
         rows.append(r)
     return str(z["cloth"]), rows
 
 
-def measure(r, corner_rows):
+def measure(r, corner_rows, span_ref=None):
     if r["mask"] is None:
-        return {"fill": 0.0, "symmetry": 0.0, "overhang": np.inf, "physical": 1.0}
+        return {"fill": 0.0, "symmetry": 0.0, "raw_symmetry": 0.0, "overhang": np.inf, "physical": 1.0}
     m = r["mask"].astype(bool)
     # pad so that mirrored pixels (and the grippers, above the crop) stay in the frame
     p = int(max(m.shape) + 10)
     big = np.zeros((m.shape[0] + 2 * p, m.shape[1] + 2 * p), bool)
     big[p:p + m.shape[0], p:p + m.shape[1]] = m
     gu, gv = r["gu"] + p, r["gv"] + p
-    return {"fill": rect_fill(big), "symmetry": symmetry(big, gu, gv),
+    raw = symmetry(big, gu, gv)
+    if span_ref is not None and not np.isfinite(r["span_m"]):
+        raise SystemExit(f"error: {r['file']} stores no hand positions (written before span_m); "
+                         f"re-run scripts/verify_spreads.py or leave out --span-ref")
+    return {"fill": rect_fill(big), "raw_symmetry": raw, "symmetry": span_symmetry(raw, r["span_m"], span_ref),
             "overhang": max(overhang_px(big, gu, gv, corner_rows)), "physical": 1.0}
 
 
@@ -61,6 +67,8 @@ def main():
     ap.add_argument("--overhang", type=float, nargs="+", default=[10.0])
     ap.add_argument("--taper", nargs="*", type=float, default=[],
                     help="taper branches as pairs: min_fill min_symmetry [...] (none = no taper branch)")
+    ap.add_argument("--span-ref", type=float, default=None,
+                    help="score the symmetry at this hand span (m), as policy.verify.span_ref_m does (default: raw IoU)")
     ap.add_argument("--pool", action="store_true", help="score all files' spreads as one set")
     ap.add_argument("--show", action="store_true", help="print every spread's values")
     a = ap.parse_args()
@@ -69,12 +77,13 @@ def main():
     for f in a.files:
         cloth, rows = load(f)
         for r in rows:
-            r.update(measure(r, int(v["corner_rows_px"])))
+            r.update(measure(r, int(v["corner_rows_px"]), a.span_ref))
         data.append((f, cloth, rows))
         if a.show:
             for r in rows:
                 print(f"{cloth} {int(r['seed'])} {int(r['offset']):+d} unfolded {int(r['unfolded'])} cov "
-                      f"{r['coverage']:.3f} fill {r['fill']:.3f} sym {r['symmetry']:.3f} over {r['overhang']:.0f}")
+                      f"{r['coverage']:.3f} fill {r['fill']:.3f} sym {r['symmetry']:.3f} (IoU {r['raw_symmetry']:.3f}, "
+                      f"span {r['span_m']:.3f} m) over {r['overhang']:.0f}")
     if a.pool:
         data = [(" + ".join(f for f, _, _ in data), ",".join(sorted({c for _, c, _ in data})),
                  [r for _, _, rows in data for r in rows])]

@@ -55,6 +55,7 @@ def spread(env, pol, pc, seed: int, offset: int):
         rb.move(1, (rb.pos(1) + across * float(t["step"]))[None])
     done, why, checks = pol.verify(obs, None, z_ee)
     return {"mask": mask, "gu": gu, "gv": gv, "depth": obs["depth"], "pulls": pulls,
+            "hands": obs["gripper_poses"][:, :3].astype(np.float32),
             "accepted": done, "checks": checks, **env.outcome()}
 
 
@@ -85,6 +86,7 @@ def main():
                 arrays[f"depth{i}"] = r["depth"][y0:ys.max() + 1, x0:xs.max() + 1].astype(np.float32)
                 arrays[f"origin{i}"] = np.array([y0, x0])
             arrays[f"grippers{i}"] = np.stack([r["gu"], r["gv"]], 1)
+            arrays[f"hands{i}"] = r["hands"]     # (2, 3) m, world frame: the hands' span is metric
             meta.append((seed, off, int(r["unfolded"]), float(r["coverage"]), *r["held_corners"],
                          int(r["accepted"]), r["checks"].get("fill", -1.0), r["pulls"]))
             print(f"{seed} offset {off:+d}: unfolded {int(r['unfolded'])} coverage {r['coverage']:.3f} held "

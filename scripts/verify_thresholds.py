@@ -19,7 +19,7 @@ import sys
 
 import unfolding  # noqa: F401  (import-order guard)
 from attempt_records import missing, records
-from unfolding.policy import shape_ok
+from unfolding.policy import shape_ok, span_symmetry
 
 NOTE = re.compile(r"fill ([\d.]+).*physical ([\d.]+).*overhang (-?[\d.]+)/(-?[\d.]+)")
 
@@ -44,20 +44,24 @@ def samples(paths, cloths=None, fingerprint=None) -> list[dict]:
                     continue
                 out.append({"cloth": r.get("cloth"), "method": r["method"], "seed": r["seed"],
                             "fill": c["fill"], "physical": c["physical"], "symmetry": c.get("symmetry", float("nan")),
+                            "span_m": c.get("span_m", float("nan")),
                             "overhang": max(c["overhang_px"]), "unfolded": bool(before["unfolded"]),
                             "coverage": before["coverage"], "held": before["held_corners"]})
             before = s.get("after")
     return out
 
 
-def judge(rows, min_fill, min_physical, max_overhang, min_symmetry=0.0, taper=None):
+def judge(rows, min_fill, min_physical, max_overhang, min_symmetry=0.0, taper=None, span_ref=None):
     """False accepts and false rejects under policy.verify's rule (policy.shape_ok); taper:
-    (min_fill, min_symmetry) of its taper branch or None. A step recorded before symmetry was
-    measured fails any symmetry threshold > 0."""
+    (min_fill, min_symmetry) of its taper branch or None; span_ref: policy.verify.span_ref_m. A step
+    recorded before symmetry (or the hands' span) was measured fails any symmetry threshold > 0."""
     tp = None if taper is None else {"min_fill": taper[0], "min_symmetry": taper[1]}
-    acc = [shape_ok(r["fill"], r["symmetry"], min_fill, min_symmetry if min_symmetry > 0 else None, tp)
-           and r["physical"] >= min_physical and (max_overhang is None or r["overhang"] <= max_overhang)
+    sym = [r["symmetry"] if span_ref is None else
+           (span_symmetry(r["symmetry"], r["span_m"], span_ref) if r["span_m"] == r["span_m"] else float("nan"))
            for r in rows]
+    acc = [shape_ok(r["fill"], sy, min_fill, min_symmetry if min_symmetry > 0 else None, tp)
+           and r["physical"] >= min_physical and (max_overhang is None or r["overhang"] <= max_overhang)
+           for r, sy in zip(rows, sym)]
     fa = sum(a and not r["unfolded"] for a, r in zip(acc, rows))
     fr = sum((not a) and r["unfolded"] for a, r in zip(acc, rows))
     return fa, fr
@@ -74,6 +78,8 @@ def main(argv=None) -> int:
     ap.add_argument("--taper", nargs="*", type=float, default=[],
                     help="taper branches as pairs: min_fill min_symmetry [min_fill min_symmetry ...] "
                          "(each tried with every other setting; none = no taper branch)")
+    ap.add_argument("--span-ref", nargs="*", type=float, default=[],
+                    help="policy.verify.span_ref_m values to try besides raw IoU (steps need checks.span_m)")
     ap.add_argument("--fingerprint", help="only the attempts of this run (attempts.jsonl's fingerprint)")
     ap.add_argument("--list", action="store_true", help="print every sample")
     a = ap.parse_args(argv)
@@ -98,12 +104,17 @@ def main(argv=None) -> int:
         print("error: --taper takes pairs (min_fill min_symmetry)", file=sys.stderr)
         return 2
     tapers = [None] + [tuple(a.taper[i:i + 2]) for i in range(0, len(a.taper), 2)]
-    print(f"{'min_fill':>8} {'min_phys':>8} {'max_over':>8} {'min_sym':>8} {'taper':>11} {'false accept':>12} "
-          f"{'false reject':>12}")
-    for f, ph, o, sy, tp in itertools.product(a.fill, a.physical, a.overhang, a.symmetry, tapers):
-        fa, fr = judge(rows, f, ph, o, sy, tp)
+    if a.span_ref and (n := sum(r["span_m"] != r["span_m"] for r in rows)):
+        print(f"note: {n} steps were recorded before the hands' span was measured; span_ref rejects them")
+    print(f"{'min_fill':>8} {'min_phys':>8} {'max_over':>8} {'min_sym':>8} {'taper':>11} {'span_ref':>8} "
+          f"{'false accept':>12} {'false reject':>12}")
+    for f, ph, o, sy, tp, sr in itertools.product(a.fill, a.physical, a.overhang, a.symmetry, tapers,
+                                                  [None] + list(a.span_ref)):
+        fa, fr = judge(rows, f, ph, o, sy, tp, sr)
         tps = "-" if tp is None else f"{tp[0]:.2f}/{tp[1]:.2f}"
-        print(f"{f:8.2f} {ph:8.2f} {o:8.1f} {sy:8.2f} {tps:>11} {fa:6d} / {len(rows) - pos:<4d} {fr:6d} / {pos:<4d}")
+        srs = "-" if sr is None else f"{sr:.2f}"
+        print(f"{f:8.2f} {ph:8.2f} {o:8.1f} {sy:8.2f} {tps:>11} {srs:>8} {fa:6d} / {len(rows) - pos:<4d} "
+              f"{fr:6d} / {pos:<4d}")
     return 0
 
 

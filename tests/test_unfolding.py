@@ -439,8 +439,9 @@ def test_verify_threshold_sweep_counts_false_accepts_and_rejects(tmp_path):
     lines = r.stdout.splitlines()
     assert lines[0].startswith("3 verify steps (2 unfolded, 1 not)")
     assert "2 steps were recorded before symmetry was measured" in lines[1]
-    got = {tuple(float(v) for v in ln.split()[:4]) + (ln.split()[4],): (int(ln.split()[5]), int(ln.split()[8]))
+    got = {tuple(float(v) for v in ln.split()[:4]) + tuple(ln.split()[4:6]): (int(ln.split()[6]), int(ln.split()[9]))
            for ln in lines[3:]}
+    assert {k[5] for k in got} == {"-"}          # no --span-ref: raw IoU only
     taper = {k[:4]: v for k, v in got.items() if k[4] == "0.85/0.75"}
     got = {k[:4]: v for k, v in got.items() if k[4] == "-"}
     # the taper branch (fill >= 0.85 with symmetry >= 0.75) accepts seed 1's first spread at min_fill 0.9
@@ -680,6 +681,8 @@ def test_verify_rejects_an_asymmetric_spread_only_when_min_symmetry_is_set(world
     """verify.min_symmetry (null = off) rejects on its own: same frame, same other checks."""
     w, cfg = world
     obs, edges, _, _ = _frame(w, cfg, _diamond(w))
+    # the free hand level with the holder, 0.3 m across the view: a spread-like pair of hands
+    obs["gripper_poses"][1, :3] = obs["gripper_poses"][HOLDER, :3] + np.array([0.3, 0.0, 0.0], np.float32)
     pc = eval_cfg["policy"]
     pc["verify"].update(min_fill=0.0, max_overhang_px=None, min_symmetry=None, taper=None)
     pol = FoldingPolicy(pc, cfg["world"]["labels"]["gamma"])
@@ -691,6 +694,36 @@ def test_verify_rejects_an_asymmetric_spread_only_when_min_symmetry_is_set(world
     pc["verify"]["min_symmetry"] = min(checks["symmetry"] + 0.01, 1.0)
     ok2, why, _ = FoldingPolicy(pc, cfg["world"]["labels"]["gamma"]).verify(obs, None, z_ee)
     assert not ok2 and "symmetry" in why
+    # verify.span_ref_m: the same asymmetry between hands closer than span_ref_m is a smaller hand
+    # offset in metres, so it passes the same threshold; between hands farther apart it fails worse
+    span = checks["span_m"]
+    assert span == pytest.approx(float(np.linalg.norm(np.diff(obs["gripper_poses"][:, :3], axis=0))), abs=1e-3)
+    assert 0.05 < checks["symmetry"] < 0.97    # the diamond is partly its mirror image about the bisector
+    pc["verify"]["span_ref_m"] = 2.0 * span
+    ok3, why3, c3 = FoldingPolicy(pc, cfg["world"]["labels"]["gamma"]).verify(obs, None, z_ee)
+    assert ok3 and c3["span_symmetry"] > c3["symmetry"] and f"{2.0 * span}" in why3
+    pc["verify"]["span_ref_m"] = 0.5 * span
+    ok4, _, c4 = FoldingPolicy(pc, cfg["world"]["labels"]["gamma"]).verify(obs, None, z_ee)
+    assert not ok4 and c4["span_symmetry"] < c4["symmetry"]
+
+
+def test_span_symmetry_rescales_the_iou_deficit_to_a_reference_span(eval_cfg):
+    """1 - IoU grows like 2 d / span for a hand d short of its corner: span_symmetry maps a
+    measured IoU to the one the same offset gives between hands span_ref_m apart."""
+    from unfolding.policy import FoldingPolicy, span_symmetry
+
+    assert span_symmetry(0.8, 0.3, None) == 0.8                          # off: as measured
+    assert span_symmetry(0.8, 0.42, 0.42) == pytest.approx(0.8)           # at the reference span
+    assert span_symmetry(0.8, 0.3, 0.42) == pytest.approx(1 - 0.2 * 0.3 / 0.42)   # narrower: less deficit
+    assert span_symmetry(0.8, 0.6, 0.42) == pytest.approx(1 - 0.2 * 0.6 / 0.42)   # wider: more
+    assert span_symmetry(0.2, 2.0, 0.42) == 0.0                           # clipped to [0, 1]
+    for bad in (0.0, -0.1):
+        with pytest.raises(ValueError, match="policy.verify.span_ref_m"):
+            span_symmetry(0.9, 0.3, bad)
+    pc = eval_cfg["policy"]
+    pc["verify"]["span_ref_m"] = 0.0
+    with pytest.raises(ValueError, match="policy.verify.span_ref_m"):
+        FoldingPolicy(pc, eval_cfg["world"]["labels"]["gamma"])
 
 
 def test_visible_corner_depth_rule_takes_the_flap_in_front(eval_cfg):

@@ -92,6 +92,8 @@ verify:                  # after Unfold, from the frame: done, or release and st
                          # scripts/verify_features.py --pool): the highest that rejects no spread with
                          # a hand on or 1 vertex off its corner (0.787-0.985) but one twisted spread
                          # (0.44) that max_overhang_px rejects anyway
+  span_ref_m: null       # m: judge the symmetry as if the hands were this far apart (policy.span_symmetry:
+                         # 1 - IoU grows like 2 d / span for a hand d short of its corner); null = raw IoU
   taper:                 # a second shape rule for soft cloths, which taper below the hands and so fill
     min_fill: 0.85       # their rectangle less (null = none). min_symmetry 0.90: above every scripted
     min_symmetry: 0.90   # training-towel spread with a hand 4.2 cm or more off its corner (<= 0.905

@@ -105,6 +105,19 @@ def symmetry(mask: np.ndarray, gu, gv) -> float:
     return float(np.logical_and(mask, mirror).sum() / union) if union else 0.0
 
 
+def span_symmetry(sym: float, span_m: float, span_ref_m: float | None) -> float:
+    """The symmetry a spread with the same hand offset would measure between hands span_ref_m
+    apart (None: sym as measured). A hand d metres short of its corner along the hem between the
+    hands shifts a strip d wide from one side of the bisector to the other, so 1 - IoU grows
+    like 2 d / span: the same 2 cm cost a narrow cloth more IoU than a wide one, while
+    success.corner_tol is in metres."""
+    if span_ref_m is None:
+        return float(sym)
+    if not span_ref_m > 0:
+        raise ValueError(f"policy.verify.span_ref_m must be null or > 0 m, got {span_ref_m!r}")
+    return float(min(max(1.0 - (1.0 - float(sym)) * float(span_m) / float(span_ref_m), 0.0), 1.0))
+
+
 def overhang_px(mask: np.ndarray, gu, gv, corner_rows: int) -> list[float]:
     """How far (px) the cloth reaches outward past each hand's column within corner_rows below
     it: a hand that holds the hem short of its corner leaves the corner's flap hanging beside it."""
@@ -163,6 +176,7 @@ class FoldingPolicy:
     def __init__(self, cfg: dict, gamma: float, state_model=None, locator=None):
         self.cfg, self.gamma = cfg, float(gamma)
         check_taper(cfg["verify"].get("taper"))
+        span_symmetry(1.0, 1.0, cfg["verify"].get("span_ref_m"))     # a bad span_ref_m fails here, not at the first Unfold
         self.state_model = state_model
         self.locator = locator
         self.reset()
@@ -505,7 +519,9 @@ class FoldingPolicy:
             return False, "no cloth below the grippers", {}
         contour = outline(mask)
         fill = rect_fill(mask, contour)
-        sym = symmetry(mask, gu, gv)
+        raw = symmetry(mask, gu, gv)
+        span = float(np.linalg.norm(obs["gripper_poses"][0, :3].astype(float) - obs["gripper_poses"][1, :3].astype(float)))
+        sym = span_symmetry(raw, span, v.get("span_ref_m"))
         if edges is None:     # a planner without edge classes (hough.py): the shape alone
             phys = 1.0
         else:
@@ -517,8 +533,11 @@ class FoldingPolicy:
         shape = shape_ok(fill, sym, v["min_fill"], min_sym, taper)
         ok = shape and phys >= v["min_physical"] and (lim is None or max(over) <= float(lim))
         checks = {"fill": round(fill, 4), "physical": round(phys, 4), "overhang_px": [round(o, 1) for o in over],
-                  "symmetry": round(sym, 4)}
+                  "symmetry": round(raw, 4), "span_m": round(span, 4)}
+        if v.get("span_ref_m") is not None:
+            checks["span_symmetry"] = round(sym, 4)
         alt = "" if not taper else f" or fill >= {taper['min_fill']} with symmetry >= {taper['min_symmetry']}"
-        return ok, (f"fill {fill:.2f} (>= {v['min_fill']}), symmetry {sym:.2f} (>= {min_sym}){alt}, outline "
+        sname = "symmetry" if v.get("span_ref_m") is None else f"symmetry at a {v['span_ref_m']} m span"
+        return ok, (f"fill {fill:.2f} (>= {v['min_fill']}), {sname} {sym:.2f} (>= {min_sym}){alt}, outline "
                     f"physical {phys:.2f} (>= {v['min_physical']}), overhang {over[0]:.0f}/{over[1]:.0f} px "
                     f"(<= {lim})"), checks
