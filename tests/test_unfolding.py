@@ -187,7 +187,7 @@ def test_rejected_spreads_lead_to_a_regrasp_after_max_rejects(world, eval_cfg, m
         pol.phase = "verify"
         obs["grippers_closed"] = np.array([1, 1], np.int8)
         d = pol.act(obs, edges)
-        assert d.name == "release" and d.note.startswith("not unfolded") and set(d.checks) == {"fill", "physical", "overhang_px", "symmetry"}
+        assert d.name == "release" and d.note.startswith("not unfolded") and set(d.checks) == {"fill", "physical", "overhang_px", "symmetry", "span_m", "span_symmetry"}
         obs["grippers_closed"] = np.array([1, 0], np.int8)
         assert pol.act(obs, edges).name == "move"          # the free hand leaves the view
         d = pol.act(obs, edges)
@@ -421,7 +421,8 @@ def test_verify_threshold_sweep_counts_false_accepts_and_rejects(tmp_path):
 
     recs = [  # seed 1: a spread that is not unfolded (fill 0.89), then one that is (fill 0.95)
         {"cloth": "train", "method": "own", "seed": 1, "steps": [
-            step("unfold", False), step("verify", False, {"fill": 0.89, "physical": 0.6, "overhang_px": [2, 3], "symmetry": 0.8}),
+            step("unfold", False), step("verify", False, {"fill": 0.89, "physical": 0.6, "overhang_px": [2, 3], "symmetry": 0.8,
+                                                   "span_m": 0.21}),
             step("unfold", True), step("verify", None, {"fill": 0.95, "physical": 0.4, "overhang_px": [20, 1]})]},
         {"cloth": "train", "method": "own", "seed": 2, "steps": [
             step("unfold", True),
@@ -433,17 +434,22 @@ def test_verify_threshold_sweep_counts_false_accepts_and_rejects(tmp_path):
     f.write_text("".join(json.dumps(r) + "\n" for r in recs))
     r = subprocess.run([sys.executable, "scripts/verify_thresholds.py", str(f), "--fill", "0.85", "0.9",
                         "--physical", "0", "0.5", "--overhang", "14", "--symmetry", "0", "0.9",
-                        "--taper", "0.85", "0.75"],
+                        "--taper", "0.85", "0.75", "--span-ref", "0.42"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     lines = r.stdout.splitlines()
     assert lines[0].startswith("3 verify steps (2 unfolded, 1 not)")
     assert "2 steps were recorded before symmetry was measured" in lines[1]
     got = {tuple(float(v) for v in ln.split()[:4]) + tuple(ln.split()[4:6]): (int(ln.split()[6]), int(ln.split()[9]))
-           for ln in lines[3:]}
-    assert {k[5] for k in got} == {"-"}          # no --span-ref: raw IoU only
-    taper = {k[:4]: v for k, v in got.items() if k[4] == "0.85/0.75"}
-    got = {k[:4]: v for k, v in got.items() if k[4] == "-"}
+           for ln in lines[lines.index(next(ln for ln in lines if ln.lstrip().startswith("min_fill"))) + 1:]}
+    assert "2 steps were recorded before the hands' span was measured" in lines[2]
+    assert {k[5] for k in got} == {"-", "0.42"}
+    span = {k[:4]: v for k, v in got.items() if k[4] == "-" and k[5] == "0.42"}
+    taper = {k[:4]: v for k, v in got.items() if k[4] == "0.85/0.75" and k[5] == "-"}
+    got = {k[:4]: v for k, v in got.items() if k[4] == "-" and k[5] == "-"}
+    # at a 0.42 m span, seed 1's first spread (IoU 0.8 between hands 0.21 m apart) measures
+    # 1 - 0.2 * 0.21 / 0.42 = 0.9 and passes min_sym 0.9; seed 2's old note has no span: rejected
+    assert span[(0.85, 0.0, 14.0, 0.9)] == (1, 2) and span[(0.85, 0.0, 14.0, 0.0)] == got[(0.85, 0.0, 14.0, 0.0)]
     # the taper branch (fill >= 0.85 with symmetry >= 0.75) accepts seed 1's first spread at min_fill 0.9
     assert taper[(0.9, 0.0, 14.0, 0.0)] == (1, 1) and got[(0.9, 0.0, 14.0, 0.0)] == (0, 1)
     # fill 0.85: seed 1's first spread passes (false accept); its second hangs 20 px past a hand
@@ -684,7 +690,7 @@ def test_verify_rejects_an_asymmetric_spread_only_when_min_symmetry_is_set(world
     # the free hand level with the holder, 0.3 m across the view: a spread-like pair of hands
     obs["gripper_poses"][1, :3] = obs["gripper_poses"][HOLDER, :3] + np.array([0.3, 0.0, 0.0], np.float32)
     pc = eval_cfg["policy"]
-    pc["verify"].update(min_fill=0.0, max_overhang_px=None, min_symmetry=None, taper=None)
+    pc["verify"].update(min_fill=0.0, max_overhang_px=None, min_symmetry=None, taper=None, span_ref_m=None)
     pol = FoldingPolicy(pc, cfg["world"]["labels"]["gamma"])
     from edgenet.pipeline import z_ee_from
 
@@ -717,7 +723,7 @@ def test_span_symmetry_rescales_the_iou_deficit_to_a_reference_span(eval_cfg):
     assert span_symmetry(0.8, 0.3, 0.42) == pytest.approx(1 - 0.2 * 0.3 / 0.42)   # narrower: less deficit
     assert span_symmetry(0.8, 0.6, 0.42) == pytest.approx(1 - 0.2 * 0.6 / 0.42)   # wider: more
     assert span_symmetry(0.2, 2.0, 0.42) == 0.0                           # clipped to [0, 1]
-    for bad in (0.0, -0.1):
+    for bad in (0.0, -0.1, "0.42"):
         with pytest.raises(ValueError, match="policy.verify.span_ref_m"):
             span_symmetry(0.9, 0.3, bad)
     pc = eval_cfg["policy"]

@@ -84,22 +84,23 @@ verify:                  # after Unfold, from the frame: done, or release and st
   max_overhang_px: 10    # at most this far outward past the hand's column (null = not checked).
                          # 14 before; 10 accepts none of the 68 not-unfolded spreads of training-
                          # towel seeds 300000-300049 (with min_fill 0.92), 14 accepts 3
-  min_symmetry: 0.78     # IoU of the silhouette with its mirror image about the perpendicular bisector
-                         # of the hands (null = not checked). A towel held by two adjacent corners is
-                         # its own mirror image whatever its sag or taper. Chosen on scripted training-
-                         # towel spreads only (scripts/verify_spreads.py, seeds 300000-300019, the
-                         # free hand on the corner or 1, 2, 4 vertices = 2.1, 4.2, 8.3 cm off it;
-                         # scripts/verify_features.py --pool): the highest that rejects no spread with
-                         # a hand on or 1 vertex off its corner (0.787-0.985) but one twisted spread
-                         # (0.44) that max_overhang_px rejects anyway
-  span_ref_m: null       # m: judge the symmetry as if the hands were this far apart (policy.span_symmetry:
-                         # 1 - IoU grows like 2 d / span for a hand d short of its corner); null = raw IoU
+  min_symmetry: 0.82     # mirror symmetry of the silhouette about the perpendicular bisector of the hands,
+                         # at the span span_ref_m (null = not checked). A towel held by two adjacent
+                         # corners is its own mirror image whatever its sag or taper. Chosen on scripted
+                         # training-towel spreads only (scripts/verify_spreads.py, seeds 300000-300015,
+                         # the free hand on the corner or 1, 2 vertices = 2.1, 4.2 cm off it along either
+                         # hem; scripts/verify_features.py --pool --span-ref 0.42, docs/verify_spreads_span.txt):
+                         # the highest that rejects no spread with a hand on or 1 vertex off its corner
+                         # (0.824-0.982) and no flap past a hand. The raw-IoU rule before: 0.78
+  span_ref_m: 0.42       # m: judge the symmetry as if the hands were this far apart (policy.span_symmetry:
+                         # 1 - IoU grows like 2 d / span for a hand d short of its corner, and
+                         # success.corner_tol is in metres); 0.42 = the training towel's mean side
+                         # ((0.50 + 0.34) / 2). null = raw IoU. On the 80 scripted spreads the raw rule
+                         # (0.78, taper 0.90) makes 3 false accepts / 3 false rejects, this one 1 / 3
   taper:                 # a second shape rule for soft cloths, which taper below the hands and so fill
-    min_fill: 0.85       # their rectangle less (null = none). min_symmetry 0.90: above every scripted
-    min_symmetry: 0.90   # training-towel spread with a hand 4.2 cm or more off its corner (<= 0.905
-                         # with fill >= 0.85 and overhang <= 10 px: none accepted). With the main rule:
-                         # 4 false accepts (all 4.2 cm off) and 4 false rejects of 120 spreads, against
-                         # 10 / 6 for fill 0.92 alone
+    min_fill: 0.85       # their rectangle less (null = none). min_symmetry 0.87: above every scripted
+    min_symmetry: 0.87   # training-towel spread with a hand 4.2 cm off its corner that passes fill 0.85
+                         # and the overhang rule (<= 0.867 at span_ref_m). The raw-IoU rule before: 0.90
   max_rejects: 2         # (recover: regrasp) after this many rejected spreads since the last
                          # regrasp, the restart regrasps the lowest point instead of shaking: the
                          # same hanging shape gives the same grasp and the same spread (null = never)

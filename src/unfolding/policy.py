@@ -113,7 +113,7 @@ def span_symmetry(sym: float, span_m: float, span_ref_m: float | None) -> float:
     success.corner_tol is in metres."""
     if span_ref_m is None:
         return float(sym)
-    if not span_ref_m > 0:
+    if isinstance(span_ref_m, bool) or not isinstance(span_ref_m, (int, float)) or not span_ref_m > 0:
         raise ValueError(f"policy.verify.span_ref_m must be null or > 0 m, got {span_ref_m!r}")
     return float(min(max(1.0 - (1.0 - float(sym)) * float(span_m) / float(span_ref_m), 0.0), 1.0))
 
