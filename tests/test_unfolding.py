@@ -402,7 +402,7 @@ def test_closed_loop_attempt_is_reproducible_and_resumes_from_its_cache(tmp_path
     assert s["attempts"] == 1 and s["unfolded"] == int(r["unfolded"])
     for st in r["steps"]:      # the after-Unfold check records what it measured
         if st["phase"] == "verify" and st["checks"]:
-            assert set(st["checks"]) == {"fill", "physical", "overhang_px", "symmetry"}
+            assert set(st["checks"]) == {"fill", "physical", "overhang_px", "symmetry", "span_m", "span_symmetry"}
 
 
 def test_verify_threshold_sweep_counts_false_accepts_and_rejects(tmp_path):
