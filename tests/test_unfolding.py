@@ -464,6 +464,40 @@ def test_verify_threshold_sweep_counts_false_accepts_and_rejects(tmp_path):
     assert bad.returncode == 2 and "none.jsonl" in bad.stderr
 
 
+def test_verify_counterfactual_replays_recorded_attempts_under_another_rule(tmp_path):
+    """scripts/verify_counterfactual.py: up to the first verify step where the rules disagree the
+    attempt is the same; the other rule accepting there ends it with that step's mesh state, its
+    rejecting a recorded accept leaves the outcome unknown."""
+    import subprocess
+    import sys
+
+    good = {"fill": 0.95, "physical": 1.0, "overhang_px": [2, 3], "symmetry": 0.9}     # the raw rule accepts
+    bad = {"fill": 0.95, "physical": 1.0, "overhang_px": [2, 3], "symmetry": 0.5}      # it rejects
+
+    def att(seed, unfolded_before, action, checks, unfolded):
+        return {"cloth": "b", "method": "own", "seed": seed, "unfolded": unfolded, "steps": [
+            {"phase": "unfold", "action": "unfold", "after": {"unfolded": unfolded_before}},
+            {"phase": "verify", "action": action, "checks": checks}]}
+
+    recs = [att(1, True, "release", good, False),    # recorded rejected a true spread: accepts, unfolded
+            att(2, True, "done", bad, True),          # recorded accepted what the raw rule rejects: unknown
+            att(3, True, "done", good, True),         # both accept: same
+            att(4, False, "release", good, False)]    # accepts a spread that was not unfolded
+    f = tmp_path / "attempts.jsonl"
+    f.write_text("".join(json.dumps(r) + "\n" for r in recs))
+    r = subprocess.run([sys.executable, "scripts/verify_counterfactual.py", str(f)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    row = r.stdout.splitlines()[1].split()
+    assert row[:4] == ["b", "4", "2", "2-3"] and " ".join(row[4:]) == "(1 / 1 / 1 / 1)"
+    # a span-based rule needs the recorded span; without it the script says so instead of guessing
+    r = subprocess.run([sys.executable, "scripts/verify_counterfactual.py", str(f), "--span-ref", "0.42"],
+                       capture_output=True, text=True)
+    assert r.returncode != 0 and "span_m" in r.stderr
+    r = subprocess.run([sys.executable, "scripts/verify_counterfactual.py", str(tmp_path / "none.jsonl")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "none.jsonl" in r.stderr
+
+
 class _StubStates:
     """Stands in for statenet.CornerStateModel: the same pattern on both sides."""
 
