@@ -17,7 +17,7 @@ import sys
 
 import unfolding  # noqa: F401  (import-order guard)
 from attempt_records import missing, records
-from unfolding.policy import shape_ok, span_symmetry
+from unfolding.policy import span_symmetry, spread_ok
 
 
 def accepts(checks: dict, a) -> bool:
@@ -26,10 +26,10 @@ def accepts(checks: dict, a) -> bool:
         raise SystemExit("error: --span-ref needs the hands' span, and a verify step was recorded before "
                          "checks.span_m existed (re-run those attempts)")
     sym = span_symmetry(checks["symmetry"], checks.get("span_m", float("nan")), a.span_ref)
-    taper = None if a.taper is None else {"min_fill": a.taper[0], "min_symmetry": a.taper[1]}
-    return (shape_ok(checks["fill"], sym, a.min_fill, a.min_symmetry, taper)
-            and checks["physical"] >= a.min_physical
-            and (a.max_overhang is None or max(checks["overhang_px"]) <= a.max_overhang))
+    v = {"min_fill": a.min_fill, "min_symmetry": a.min_symmetry, "min_physical": a.min_physical,
+         "max_overhang_px": a.max_overhang,
+         "taper": None if a.taper is None else {"min_fill": a.taper[0], "min_symmetry": a.taper[1]}}
+    return spread_ok(checks["fill"], sym, checks["physical"], max(checks["overhang_px"]), v)
 
 
 def outcome(r: dict, a) -> str:

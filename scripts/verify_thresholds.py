@@ -19,7 +19,7 @@ import sys
 
 import unfolding  # noqa: F401  (import-order guard)
 from attempt_records import missing, records
-from unfolding.policy import shape_ok, span_symmetry
+from unfolding.policy import span_symmetry, spread_ok
 
 NOTE = re.compile(r"fill ([\d.]+).*physical ([\d.]+).*overhang (-?[\d.]+)/(-?[\d.]+)")
 
@@ -52,16 +52,16 @@ def samples(paths, cloths=None, fingerprint=None) -> list[dict]:
 
 
 def judge(rows, min_fill, min_physical, max_overhang, min_symmetry=0.0, taper=None, span_ref=None):
-    """False accepts and false rejects under policy.verify's rule (policy.shape_ok); taper:
+    """False accepts and false rejects under policy.verify's rule (policy.spread_ok); taper:
     (min_fill, min_symmetry) of its taper branch or None; span_ref: policy.verify.span_ref_m. A step
     recorded before symmetry (or the hands' span) was measured fails any symmetry threshold > 0."""
     tp = None if taper is None else {"min_fill": taper[0], "min_symmetry": taper[1]}
     sym = [r["symmetry"] if span_ref is None else
            (span_symmetry(r["symmetry"], r["span_m"], span_ref) if r["span_m"] == r["span_m"] else float("nan"))
            for r in rows]
-    acc = [shape_ok(r["fill"], sy, min_fill, min_symmetry if min_symmetry > 0 else None, tp)
-           and r["physical"] >= min_physical and (max_overhang is None or r["overhang"] <= max_overhang)
-           for r, sy in zip(rows, sym)]
+    v = {"min_fill": min_fill, "min_symmetry": min_symmetry if min_symmetry > 0 else None, "taper": tp,
+         "min_physical": min_physical, "max_overhang_px": max_overhang}
+    acc = [spread_ok(r["fill"], sy, r["physical"], r["overhang"], v) for r, sy in zip(rows, sym)]
     fa = sum(a and not r["unfolded"] for a, r in zip(acc, rows))
     fr = sum((not a) and r["unfolded"] for a, r in zip(acc, rows))
     return fa, fr

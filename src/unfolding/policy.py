@@ -149,6 +149,14 @@ def shape_ok(fill: float, sym: float, min_fill: float, min_symmetry: float | Non
     return bool(taper) and fill >= float(taper["min_fill"]) and sym >= float(taper["min_symmetry"])
 
 
+def spread_ok(fill: float, sym: float, physical: float, overhang: float, v: dict) -> bool:
+    """policy.verify's whole rule on measured values (v: the verify config; overhang: the larger
+    of the two hands', px): shared by the policy and the scripts that re-judge recorded steps."""
+    lim = v.get("max_overhang_px")
+    return (shape_ok(fill, sym, v["min_fill"], v.get("min_symmetry"), v.get("taper"))
+            and physical >= float(v["min_physical"]) and (lim is None or overhang <= float(lim)))
+
+
 def keep_pulling(area: float, last_area: float | None, pulls: int, cfg: dict) -> bool:
     """policy.tension's rule: pull again unless max_pulls were made or the last pull grew the
     area (from last_area to area) by less than min_gain; the first pull is always made."""
@@ -530,8 +538,7 @@ class FoldingPolicy:
             phys = float((prob[on] > self.cfg["corners"]["threshold"]).mean()) if on.any() else 0.0
         over = overhang_px(mask, gu, gv, int(v["corner_rows_px"]))
         lim, min_sym, taper = v.get("max_overhang_px"), v["min_symmetry"], v.get("taper")
-        shape = shape_ok(fill, sym, v["min_fill"], min_sym, taper)
-        ok = shape and phys >= v["min_physical"] and (lim is None or max(over) <= float(lim))
+        ok = spread_ok(fill, sym, phys, max(over), v)
         checks = {"fill": round(fill, 4), "physical": round(phys, 4), "overhang_px": [round(o, 1) for o in over],
                   "symmetry": round(raw, 4), "span_m": round(span, 4)}
         if v.get("span_ref_m") is not None:
