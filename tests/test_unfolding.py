@@ -172,6 +172,46 @@ def test_regrasp_hangs_the_towel_from_the_diagonal_corner_and_swaps_the_hands(wo
     check_observation(obs)                                              # only the new holder closed: fine
 
 
+def test_regrasp_lifts_the_towel_first_when_its_silhouette_reaches_the_frames_bottom(world, eval_cfg):
+    """A lowest point cut off by the frame's bottom is not the diagonal corner: the presenting hand
+    lifts the towel and the frame is looked at again; a frame whose cloth ends above the bottom, a
+    lift that would take the hand out of the frame's top, or lift_m 0 grasp at once."""
+    from unfolding.corners import silhouette
+
+    w, cfg = world
+    obs, edges, gt, z = _frame(w, cfg, _diamond(w))
+    gamma = cfg["world"]["labels"]["gamma"]
+    pc = eval_cfg["policy"]
+    rc = pc["regrasp"]
+    mask = silhouette(obs["depth"], z, gamma, pc["corners"]["close_px"])
+    low = lowest_point(mask)
+    assert low[1] < mask.shape[0] - 1 - rc["bottom_px"]
+    cut = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in obs.items()}
+    cut["depth"][low[1]:, low[0] - 3:low[0] + 4] = np.float32(z)    # a strip of cloth down to the bottom row
+    pol = FoldingPolicy(pc, gamma)
+    pol.present = obs["gripper_poses"][0][:3].astype(float)
+    m_cut = silhouette(cut["depth"], z, gamma, pc["corners"]["close_px"])
+    d = pol._regrasp_start(cut, {"mask": m_cut}, 4, "test")
+    assert d.name == "move" and d.action["arm"] == 0 and pol.phase == "regrasp_lift"
+    np.testing.assert_allclose(d.action["path"][-1], obs["gripper_poses"][0][:3] + [0, 0, rc["lift_m"]], atol=1e-6)
+    assert "frame's bottom" in d.note
+    d = pol.act(obs, edges)                          # after the lift the cloth ends above the bottom: grasp
+    assert d.name == "grasp" and d.phase == "regrasp" and d.action["arm"] == 1
+    assert np.linalg.norm(d.action["target"] - w.scene.verts[w.scene.corners[0]]) < cfg["world"]["robot"]["grasp_radius"]
+    # still cut off after max_lifts lifts: grasp anyway
+    pol = FoldingPolicy(pc, gamma)
+    names = []
+    for _ in range(rc["max_lifts"] + 1):
+        d = pol._regrasp_start(cut, {"mask": m_cut}, 4, "") if not names else pol.act(cut, edges)
+        names.append(d.name)
+    assert names == ["move"] * rc["max_lifts"] + ["grasp"] and pol.lifts == rc["max_lifts"]
+    # no lift that would take the presenting hand above top_px, and none with lift_m 0
+    for over in ({"top_px": 10_000}, {"lift_m": 0.0}):
+        p2 = dict(pc, regrasp=dict(rc, **over))
+        d = FoldingPolicy(p2, gamma)._regrasp_start(cut, {"mask": m_cut}, 4, "")
+        assert d.name == "grasp" and d.phase == "regrasp"
+
+
 @pytest.mark.parametrize("max_rejects", [2, None])
 def test_rejected_spreads_lead_to_a_regrasp_after_max_rejects(world, eval_cfg, max_rejects):
     """A spread the after-Unfold check rejects restarts with a Shake; after verify.max_rejects

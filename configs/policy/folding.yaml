@@ -11,6 +11,12 @@ recover: regrasp         # regrasp | shake: what follows a Shake that led to no 
 max_shakes: 1            # Shakes without a grasp in between (a restart's Shake counts) before recover
 regrasp:
   side: 0.12             # m: the lifted lowest point is held this far beside the presenting hand
+  lift_m: 0.08           # m: when the silhouette reaches the frame's bottom (within bottom_px rows),
+                         # the lowest point may hang out of view: the presenting hand lifts the towel
+                         # this much and the frame is looked at again before the grasp (0 = never)
+  max_lifts: 2           # lifts per regrasp
+  bottom_px: 1           # rows from the frame's bottom that count as reaching it
+  top_px: 12             # no lift that would put the presenting hand above this image row
 corners:                 # corner analysis (src/unfolding/corners.py)
   close_px: 2            # morphological closing of the depth-band silhouette (sensor dropouts)
   min_cloth_px: 200      # fewer silhouette pixels than this: no cloth in view

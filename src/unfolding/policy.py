@@ -26,6 +26,12 @@ initial position holds a corner in it), arm 1 is the free hand.
               hand grasps the silhouette's lowest point (the corner diagonal to the held one),
               lifts it level with the presenting hand, the presenting hand releases and leaves
               the view, and the new holder takes the presenting position. The hands swap roles.
+              When the silhouette reaches the frame's bottom row, the lowest point may hang out
+              of view (a large cloth hung from a corner: c's diagonal corner hangs up to 7 cm below
+              the frame), and a grasp at the frame's edge takes the hem above the corner; so the
+              presenting hand first lifts the towel by regrasp.lift_m and the frame is looked at
+              again (at most regrasp.max_lifts times, and never so high that the hand leaves the
+              frame's top).
               In simulation a vertical shake returns a hanging towel to the same rest shape, so
               shaking again repeats the same frames; hanging it from the other corner does not.
 """
@@ -197,6 +203,7 @@ class FoldingPolicy:
         self.misses = 0          # consecutive grasps that found no cloth
         self.shakes = 0          # Shakes since the last grasp or regrasp
         self.rejects = 0         # spreads the after-Unfold check rejected since the last regrasp
+        self.lifts = 0           # lifts of the presenting hand in the current regrasp
         self.pulls = 0           # tension pulls since the last Unfold
         self.last_area = None    # m^2: the silhouette's area below the hands before the last pull
         self.holder, self.free = HOLDER, FREE
@@ -414,15 +421,40 @@ class FoldingPolicy:
         mask = analysis["mask"]
         if mask.sum() < self.cfg["corners"]["min_cloth_px"]:
             return Decision(_action("shake", self.holder, n_path), "shake", "analyse", analysis, note="no cloth to regrasp")
+        lift = self._lift(obs, mask, n_path, note)
+        if lift is not None:
+            return lift
         px = self.inward(lowest_point(mask), mask, int(self.cfg["grasp"]["inward_px"]))
         self.phase = "regrasp_check"
         self.rotations = 0
         return Decision(_action("grasp", self.free, n_path, target=self.to_world(px, obs, mask)), "grasp",
                         "regrasp", analysis if "left" in analysis else None, None, [px], note)
 
+    def _lift(self, obs, mask, n_path: int, note: str):
+        """A Move that lifts the presenting hand by regrasp.lift_m when the silhouette reaches the
+        frame's bottom (the lowest point may hang out of view), or None."""
+        r = self.cfg["regrasp"]
+        lift, most = float(r.get("lift_m") or 0.0), int(r.get("max_lifts") or 0)
+        rows = np.flatnonzero(np.asarray(mask).any(1))
+        if lift <= 0 or self.lifts >= most or not len(rows) or rows[-1] < mask.shape[0] - 1 - int(r["bottom_px"]):
+            return None
+        target = obs["gripper_poses"][self.holder][:3].astype(float) + np.array([0.0, 0.0, lift])
+        uv, _ = project(target[None], obs["intrinsics"].astype(float), obs["extrinsics"].astype(float))
+        if uv[0][1] < float(r["top_px"]):
+            return None                     # the hand (and the held corner) would leave the frame's top
+        self.lifts += 1
+        self.phase = "regrasp_lift"
+        return Decision(_action("move", self.holder, n_path, path=np.repeat(target[None], n_path, 0)), "move",
+                        "regrasp", note=(note + "; " if note else "")
+                        + f"the silhouette reaches the frame's bottom: lift {lift:g} m and look again")
+
     def _regrasp(self, obs, closed, n_path: int) -> Decision:
         """The phases of a regrasp (see the module docstring), one Env action each."""
         H, F = self.holder, self.free
+        if self.phase == "regrasp_lift":
+            z_ee = z_ee_from(obs["extrinsics"], obs["gripper_poses"][H])
+            mask = silhouette(obs["depth"], z_ee, self.gamma, int(self.cfg["corners"]["close_px"]))
+            return self._regrasp_start(obs, {"mask": mask}, n_path, f"after {self.lifts} lift(s)")
         if self.phase == "regrasp_check":
             if not closed[F]:
                 self.misses += 1
@@ -446,7 +478,7 @@ class FoldingPolicy:
             return Decision(_action("move", F, n_path, path=np.repeat(target[None], n_path, 0)), "move", "regrasp",
                             note="the old presenting hand leaves the view")
         self.phase = "analyse"
-        self.misses = self.rotations = self.shakes = self.rejects = 0
+        self.misses = self.rotations = self.shakes = self.rejects = self.lifts = 0
         self.avoid_side = None
         return Decision(_action("move", H, n_path, path=np.repeat(self.present[None], n_path, 0)), "move", "regrasp",
                         note="the new holder takes the presenting position")
