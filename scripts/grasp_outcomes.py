@@ -2,7 +2,9 @@
 chose, the mesh says afterwards whether the free hand holds a corner (within
 world.success.corner_tol), holds cloth off every corner, or found no cloth. Grouped by cloth,
 action and the lateral point's true state, for steps whose state was read right, so that the
-grasp's aim is judged apart from the corner classification.
+grasp's aim is judged apart from the corner classification. The regrasps' grasps of the lowest
+point (the corner diagonal to the held one) are rows of their own: "regrasp", or
+"regrasp_lifted" when the presenting hand first lifted the towel (policy.regrasp.lift_m).
 
   python scripts/grasp_outcomes.py outputs/reproduce/p20/attempts.jsonl
 """
@@ -19,10 +21,17 @@ from clothsim.states import STATE_NAMES
 def outcomes(paths, all_steps: bool = False) -> dict:
     out = collections.defaultdict(collections.Counter)
     for r in records(paths):
-        free = 1
+        free, lifted = 1, False
         for s in r["steps"]:
             if s["phase"] == "regrasp" and s["action"] == "release":
                 free = 1 - free            # the hands swap roles
+            if s["phase"] == "regrasp" and s["action"] == "move" and "frame's bottom" in (s.get("note") or ""):
+                lifted = True
+            if s["phase"] == "regrasp" and s["action"] == "grasp" and "after" in s:
+                h = s["after"]["held_corners"][free]
+                what = "corner" if h >= 0 else ("no cloth" if s.get("ok") is False else "off corner")
+                out[(r.get("cloth"), "regrasp_lifted" if lifted else "regrasp", "lowest point")][what] += 1
+                lifted = False
             if s["phase"] != "analyse" or s["action"] not in ("grasp", "follow_edge") or "after" not in s:
                 continue
             side = s.get("side")

@@ -641,9 +641,12 @@ def test_grasp_outcomes_follow_the_free_hand_through_a_regrasp(tmp_path):
     steps = [grasp(0, 0, [2, 1]),                 # arm 1 free: holds corner 1
              grasp(0, 0, [2, -1]),                # off every corner
              grasp(0, 2, [2, 3]),                 # state read wrong: not counted
+             {"phase": "regrasp", "action": "grasp", "ok": True, "after": {"held_corners": [2, -1]}},  # off corner
              {"phase": "regrasp", "action": "release", "after": {"held_corners": [-1, 1]}},
              grasp(2, 2, [0, 1]),                 # now arm 0 is free: holds corner 0
-             grasp(2, 2, [-1, 1], ok=False)]      # found no cloth
+             grasp(2, 2, [-1, 1], ok=False),      # found no cloth
+             {"phase": "regrasp", "action": "move", "note": "the silhouette reaches the frame's bottom: lift"},
+             {"phase": "regrasp", "action": "grasp", "ok": True, "after": {"held_corners": [3, 1]}}]   # corner 3
     f = tmp_path / "attempts.jsonl"
     f.write_text(json.dumps({"cloth": "b", "method": "own", "seed": 1, "steps": steps}) + "\n")
     r = subprocess.run([sys.executable, "scripts/grasp_outcomes.py", str(f)], capture_output=True, text=True)
@@ -651,6 +654,8 @@ def test_grasp_outcomes_follow_the_free_hand_through_a_regrasp(tmp_path):
     rows = {ln.split()[2]: ln.split()[3:7] for ln in r.stdout.splitlines()[1:]}
     assert rows["real_corner"] == ["2", "1", "1", "0"]
     assert rows["forward_visible"] == ["2", "1", "0", "1"]
+    regrasps = {ln.split()[1]: ln.split()[4:8] for ln in r.stdout.splitlines()[1:] if "lowest" in ln}
+    assert regrasps == {"regrasp": ["1", "0", "1", "0"], "regrasp_lifted": ["1", "1", "0", "0"]}
 
 
 def _spread_obs(rows: int):
