@@ -212,6 +212,38 @@ def test_regrasp_lifts_the_towel_first_when_its_silhouette_reaches_the_frames_bo
         assert d.name == "grasp" and d.phase == "regrasp"
 
 
+def test_a_doubtful_hidden_reading_with_backward_runner_up_is_read_as_backward(world, eval_cfg):
+    """policy.follow.min_p: the learned pattern's hidden-vs-backward coin toss becomes a Rotate; a
+    confident hidden reading, one whose runner-up is not backward, and min_p null stay hidden."""
+    from clothsim.states import FORWARD_HIDDEN, STATE_NAMES
+
+    class Fixed:
+        def __init__(self, p):
+            self.p = np.asarray(p, np.float32)
+
+        def probabilities(self, depth, z, rows, cols, prob, a):
+            return {"left": self.p, "right": self.p}
+
+    w, cfg = world
+    obs, edges, gt, z = _frame(w, cfg, _diamond(w))
+    gamma = cfg["world"]["labels"]["gamma"]
+    pc = dict(eval_cfg["policy"], pattern="learned", locator=dict(eval_cfg["policy"]["locator"], states=[]))
+    assert pc["follow"]["min_p"] == 0.55
+    cases = [([0, 0.48, 0.02, 0.50, 0], pc, BACKWARD),
+             ([0, 0.30, 0.10, 0.60, 0], pc, FORWARD_HIDDEN),
+             ([0, 0.10, 0.42, 0.48, 0], pc, FORWARD_HIDDEN),
+             ([0, 0.48, 0.02, 0.50, 0], dict(pc, follow=dict(pc["follow"], min_p=None)), FORWARD_HIDDEN)]
+    for p, conf, want in cases:
+        pol = FoldingPolicy(conf, gamma, state_model=Fixed(p))
+        a = analyse(obs["depth"], z, gamma, *edges, conf["corners"])
+        pol._learned_states(a, obs["depth"], z, edges)
+        assert a["left"].state == a["right"].state == want, (p, STATE_NAMES[a["left"].state])
+        assert ("read as backward" in a["left"].reason) == (want == BACKWARD)
+    pol = FoldingPolicy(pc, gamma, state_model=Fixed(cases[0][0]))
+    d = pol.act(obs, edges)
+    assert d.name == "rotate" and "follow.min_p" in d.note
+
+
 @pytest.mark.parametrize("max_rejects", [2, None])
 def test_rejected_spreads_lead_to_a_regrasp_after_max_rejects(world, eval_cfg, max_rejects):
     """A spread the after-Unfold check rejects restarts with a Shake; after verify.max_rejects

@@ -61,6 +61,11 @@ grasp:
 follow:
   extension_px: 12       # Follow-Edge continues this far past the end of the visible hem
   direction_points: 6    # ... in the direction of the hem's last this many path points
+  min_p: 0.55            # (pattern: learned) a forward-hidden reading with P(forward_hidden) below this
+                         # whose runner-up is folded backward is read as backward (Rotate; null = off).
+                         # On the training towel's validation configurations (own edges) the net reads
+                         # 7 backward and visible points as hidden at P 0.49-0.51 with P(backward)
+                         # 0.46-0.50; the hidden ones it reads right have P >= 0.58 but one (0.51)
 spread:
   min_distance: 0.1      # m: the free hand is moved at least this far from the presenting hand
 tension:                 # after Unfold (this project's addition): pull the free hand outward while

@@ -369,16 +369,23 @@ class FoldingPolicy:
         lc = self.cfg.get("locator") or {}
         use = {STATE_NAMES.index(n) for n in lc.get("states") or ()}
         found = self.locator.locations(depth, z_ee, *edges, a) if self.locator is not None and use else {}
+        min_hidden = self.cfg["follow"].get("min_p")
         for side, p in probs.items():
             lat = a[side]
             state = int(np.argmax(p))
+            doubt = ""
+            if state == FORWARD_HIDDEN and min_hidden is not None and float(p[state]) < float(min_hidden) \
+                    and int(np.argsort(p)[-2]) == BACKWARD:
+                # the classifier's hidden-vs-backward coin toss: a Rotate costs one action and shows the
+                # other face; a Follow-Edge on a backward fold never ends on its corner
+                state, doubt = BACKWARD, f"; p(forward_hidden) {float(p[FORWARD_HIDDEN]):.2f} < follow.min_p: read as backward"
             corner, path, where = self.target(a, lat, state, found.get(side) if state in use else None)
             geo = lat.state_name
             lat.state, lat.corner, lat.path = state, corner, path
             lat.actionable = not (state in (REAL_CORNER, FORWARD_VISIBLE) and corner is None) and \
                 not (state == FORWARD_HIDDEN and not path)
             lat.reason = (f"learned: {lat.state_name} (p {float(p[state]):.2f}; geometric: {geo})"
-                          + (f"; {where}" if where else ""))
+                          + (f"; {where}" if where else "") + doubt)
 
     def target(self, a: dict, lat, state: int, found=None) -> tuple:
         """(corner, path, note) to act on for lateral point lat judged `state`: found, the corner
