@@ -377,7 +377,8 @@ class FoldingPolicy:
             if state == FORWARD_HIDDEN and min_hidden is not None and float(p[state]) < float(min_hidden) \
                     and int(np.argsort(p)[-2]) == BACKWARD:
                 # the classifier's hidden-vs-backward coin toss: a Rotate costs one action and shows the
-                # other face; a Follow-Edge on a backward fold never ends on its corner
+                # other face, while a Follow-Edge on a backward fold slides along a hem that does not
+                # lead to the corner behind the sheet
                 state, doubt = BACKWARD, f"; p(forward_hidden) {float(p[FORWARD_HIDDEN]):.2f} < follow.min_p: read as backward"
             corner, path, where = self.target(a, lat, state, found.get(side) if state in use else None)
             geo = lat.state_name
@@ -463,6 +464,7 @@ class FoldingPolicy:
             mask = silhouette(obs["depth"], z_ee, self.gamma, int(self.cfg["corners"]["close_px"]))
             return self._regrasp_start(obs, {"mask": mask}, n_path, f"after {self.lifts} lift(s)")
         if self.phase == "regrasp_check":
+            self.lifts = 0                    # the grasp was made: the next regrasp may lift again
             if not closed[F]:
                 self.misses += 1
                 return self._retreat(obs, n_path, "analyse", "the regrasp found no cloth: free hand out of view")
