@@ -5,6 +5,12 @@ by the learned corner-state classifier) from (a) the exact mesh edge labels (ora
 own edge model's ONNX probabilities, and compared with the frame's ground-truth states.
 
     python scripts/lateral_accuracy.py data/test_b_s1000 [--own outputs/runs/edge_unet_scale/model.onnx]
+
+With --hidden-min-p P the learned readings also go through the planner's rule (policy.read_state:
+a forward-hidden reading below P whose runner-up is folded backward is read as backward), scored
+as "<model>_<edges>_minp" beside the plain argmax. --validation keeps only the corner-state
+recipe's validation configurations (unfolding.statetrain.val_configurations, seed 0, 0.2), the
+frames on which the training towel's choices are made.
 """
 from __future__ import annotations
 
@@ -27,7 +33,13 @@ def main():
                     help="corner-state ONNX (train.py model=corner_state); repeat to score several side by side")
     ap.add_argument("--every", type=int, default=1, help="use every n-th view")
     ap.add_argument("--configs", type=str, default=None, help="a:b slice of configurations")
+    ap.add_argument("--hidden-min-p", type=float, default=None,
+                    help="also score the learned readings through policy.read_state with this follow.min_p")
+    ap.add_argument("--validation", action="store_true",
+                    help="only the corner-state recipe's validation configurations (seed 0, val_fraction 0.2)")
     a = ap.parse_args()
+    from unfolding.policy import read_state
+    from unfolding.statetrain import val_configurations
     from omegaconf import OmegaConf
     from clothsim.configs import compose
     from edgenet.runtime import OnnxPerception
@@ -41,11 +53,15 @@ def main():
         print(f"{k} = {p}")
     for root in a.datasets:
         ds = Dataset(root)
-        M = {k: np.zeros((5, 5), int) for k in ("oracle", "own", *(f"{m}_{e}" for m in sms for e in ("oracle", "own")))}
+        minp = ("", "_minp") if a.hidden_min_p is not None else ("",)
+        M = {k: np.zeros((5, 5), int) for k in ("oracle", "own", *(f"{m}_{e}{r}" for m in sms for e in ("oracle", "own")
+                                                                    for r in minp))}
         idx = range(len(ds))
         if a.configs:
             s0, s1 = (int(x) if x else None for x in a.configs.split(":"))
             idx = list(idx)[s0:s1]
+        if a.validation:
+            idx = [i for i in idx if i in set(val_configurations(np.arange(len(ds)), 0, 0.2).tolist())]
         for i in idx:
             c = ds.configuration(i)
             for v in range(0, c["depth"].shape[0], a.every):
@@ -67,6 +83,8 @@ def main():
                         pr = sm.probabilities(depth, z, *e, an)
                         for s in ("left", "right"):
                             M[f"{mk}_{name}"][gt[s], int(np.argmax(pr[s])) if s in pr else 4] += 1
+                            if a.hidden_min_p is not None:
+                                M[f"{mk}_{name}_minp"][gt[s], read_state(pr[s], a.hidden_min_p)[0] if s in pr else 4] += 1
         print(f"\n== {root}")
         for k, m in M.items():
             if m.sum() == 0:

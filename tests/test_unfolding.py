@@ -242,6 +242,14 @@ def test_a_doubtful_hidden_reading_with_backward_runner_up_is_read_as_backward(w
     pol = FoldingPolicy(pc, gamma, state_model=Fixed(cases[0][0]))
     d = pol.act(obs, edges)
     assert d.name == "rotate" and "follow.min_p" in d.note
+    # the same rule as a function (scripts/lateral_accuracy.py --hidden-min-p scores with it)
+    from unfolding.policy import read_state
+
+    assert read_state([0.1, 0.2, 0.3, 0.4, 0.0], 0.55)[0] == 3            # runner-up visible: stays hidden
+    assert read_state([0.0, 0.45, 0.0, 0.55, 0.0], 0.55)[0] == 3          # at min_p: stays hidden
+    st, note = read_state([0.0, 0.45, 0.01, 0.54, 0.0], 0.55)
+    assert st == BACKWARD and "0.54 < follow.min_p" in note
+    assert read_state([0.6, 0.4, 0, 0, 0], 0.55)[0] == REAL_CORNER and read_state([0, 0.4, 0, 0.6, 0])[0] == 3
 
 
 @pytest.mark.parametrize("max_rejects", [2, None])

@@ -137,6 +137,20 @@ def overhang_px(mask: np.ndarray, gu, gv, corner_rows: int) -> list[float]:
     return over
 
 
+def read_state(p, min_hidden=None) -> tuple:
+    """(state, note) from the corner-state classifier's probabilities p: the most probable state,
+    except that a forward-hidden reading below min_hidden (policy.follow.min_p) whose runner-up is
+    folded backward is read as backward. That is the classifier's hidden-vs-backward coin toss: a
+    Rotate costs one action and shows the other face, while a Follow-Edge on a backward fold slides
+    along a hem that does not lead to the corner behind the sheet."""
+    p = np.asarray(p, float)
+    state = int(np.argmax(p))
+    if state == FORWARD_HIDDEN and min_hidden is not None and p[state] < float(min_hidden) \
+            and int(np.argsort(p)[-2]) == BACKWARD:
+        return BACKWARD, f"; p(forward_hidden) {p[FORWARD_HIDDEN]:.2f} < follow.min_p: read as backward"
+    return state, ""
+
+
 def check_taper(taper) -> None:
     """policy.verify.taper is null or names both of its thresholds (a clear error, not a KeyError
     after the first Unfold)."""
@@ -372,14 +386,7 @@ class FoldingPolicy:
         min_hidden = self.cfg["follow"].get("min_p")
         for side, p in probs.items():
             lat = a[side]
-            state = int(np.argmax(p))
-            doubt = ""
-            if state == FORWARD_HIDDEN and min_hidden is not None and float(p[state]) < float(min_hidden) \
-                    and int(np.argsort(p)[-2]) == BACKWARD:
-                # the classifier's hidden-vs-backward coin toss: a Rotate costs one action and shows the
-                # other face, while a Follow-Edge on a backward fold slides along a hem that does not
-                # lead to the corner behind the sheet
-                state, doubt = BACKWARD, f"; p(forward_hidden) {float(p[FORWARD_HIDDEN]):.2f} < follow.min_p: read as backward"
+            state, doubt = read_state(p, min_hidden)
             corner, path, where = self.target(a, lat, state, found.get(side) if state in use else None)
             geo = lat.state_name
             lat.state, lat.corner, lat.path = state, corner, path
