@@ -5,6 +5,7 @@ by the learned corner-state classifier) from (a) the exact mesh edge labels (ora
 own edge model's ONNX probabilities, and compared with the frame's ground-truth states.
 
     python scripts/lateral_accuracy.py data/test_b_s1000 [--own outputs/runs/edge_unet_scale/model.onnx]
+    python scripts/lateral_accuracy.py data/test_b_s1000 --own none   # mesh edges only, no edge model
 
 With --hidden-min-p P the learned readings also go through the planner's rule (policy.read_state:
 a forward-hidden reading below P whose runner-up is folded backward is read as backward), scored
@@ -28,7 +29,8 @@ from unfolding.corners import PHYSICAL, analyse
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("datasets", nargs="+")
-    ap.add_argument("--own", default="outputs/runs/edge_unet_scale/model.onnx")
+    ap.add_argument("--own", default="outputs/runs/edge_unet_scale/model.onnx",
+                    help="the own edge model's ONNX, or 'none' to score the oracle (mesh) edges only")
     ap.add_argument("--state-model", action="append", default=[],
                     help="corner-state ONNX (train.py model=corner_state); repeat to score several side by side")
     ap.add_argument("--every", type=int, default=1, help="use every n-th view")
@@ -45,7 +47,7 @@ def main():
     from edgenet.runtime import OnnxPerception
     cfg = OmegaConf.to_container(compose("evaluate", []), resolve=True)
     ccfg, gamma = cfg["policy"]["corners"], cfg["world"]["labels"]["gamma"]
-    perc = OnnxPerception(own=a.own, beta=cfg["beta"], threshold=cfg["threshold"])
+    perc = None if a.own == "none" else OnnxPerception(own=a.own, beta=cfg["beta"], threshold=cfg["threshold"])
     from unfolding.statenet import CornerStateModel
     sms = {("model" if len(a.state_model) == 1 else f"model{j}"): CornerStateModel(p)
            for j, p in enumerate(a.state_model)}
@@ -70,12 +72,14 @@ def main():
                 lab = c["labels_exact"][v]
                 rr, cc = np.nonzero(lab)
                 ex = (rr, cc, (lab[rr, cc] == PHYSICAL).astype(np.float32))
-                r = perc.predict(depth, z, "own")
-                own = (r.rows, r.cols, r.prob)
+                edge_sets = [("oracle", ex)]
+                if perc is not None:
+                    r = perc.predict(depth, z, "own")
+                    edge_sets.append(("own", (r.rows, r.cols, r.prob)))
                 from clothsim.camera import project
                 hp = project(c["gripper_poses"][v][None, 0, :3].astype(float), c["intrinsics"][v].astype(float),
                              c["extrinsics"][v].astype(float))[0][0]
-                for name, e in (("oracle", ex), ("own", own)):
+                for name, e in edge_sets:
                     an = analyse(depth, z, gamma, *e, ccfg, held_px=hp)
                     for s in ("left", "right"):
                         M[name][gt[s], an[s].state] += 1

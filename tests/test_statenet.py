@@ -125,6 +125,15 @@ def test_train_export_and_runtime_agree(tiny_dataset, tmp_path):  # noqa: F811
     assert d.analysis is not None
     for s in ("left", "right"):
         assert d.analysis[s].reason.startswith("learned: ")
+    # scripts/lateral_accuracy.py scores it on the mesh edges alone when there is no edge model
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "scripts/lateral_accuracy.py", str(tiny_dataset), "--own", "none",
+                        "--state-model", str(onnx_path), "--hidden-min-p", "0.55"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    scored = [ln.split(":")[0].strip() for ln in r.stdout.splitlines() if "of 18 lateral points" in ln]
+    assert scored == ["oracle", "model_oracle", "model_oracle_minp"], r.stdout   # 2 sides x 3 views x 3 configurations
 
 
 def test_runtime_rejects_missing_and_foreign_models(tmp_path):

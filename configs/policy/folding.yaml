@@ -65,7 +65,8 @@ follow:
                          # whose runner-up is folded backward is read as backward (Rotate; null = off).
                          # On the training towel's validation configurations (own edges) the net reads
                          # 7 backward and visible points as hidden at P 0.49-0.51 with P(backward)
-                         # 0.46-0.50; the hidden ones it reads right have P >= 0.58 but one (0.51)
+                         # 0.46-0.50; the hidden ones it reads right have P >= 0.58 but one (0.51).
+                         # 0.55 raises its per-lateral-point accuracy there from 88.8 to 89.5 % (640)
 spread:
   min_distance: 0.1      # m: the free hand is moved at least this far from the presenting hand
 tension:                 # after Unfold (this project's addition): pull the free hand outward while
