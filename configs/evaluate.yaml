@@ -45,6 +45,7 @@ episodes:
   methods: [own, fused, oracle]   # perception in the loop; oracle = ground-truth edge labels
   attempts: 20                     # per cloth and method (seed 003: 20)
   first_seed: 100000
+  seeds: null                      # an explicit list of attempt seeds instead (e.g. rerun chosen attempts: '[200009,200015]')
   workers: 2
   strip_attempts: 2                # attempts per cloth drawn as a strip of frames (own model)
   resume: true                     # finished attempts are cached in <out>/attempts.jsonl

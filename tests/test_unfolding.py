@@ -888,3 +888,16 @@ def test_visible_corner_grasp_uses_its_depth_rule(world, eval_cfg, monkeypatch, 
                         lambda self, px, o, m, percentile=None: seen.append(percentile) or to_world(self, px, o, m, percentile))
     d = FoldingPolicy(pcfg, gamma, _StubStates(state), _StubLocator({"left": (inner, 0.9), "right": (inner, 0.9)})).act(obs, edges)
     assert d.name == "grasp" and seen == [expect], (d.name, seen)
+
+
+def test_attempt_seeds_are_a_range_or_an_explicit_list():
+    """episodes.seeds reruns chosen attempts (the simulation is deterministic per seed); without it
+    the seeds are first_seed .. first_seed + attempts - 1. A bad list is refused by name."""
+    from unfolding.protocol import attempt_seeds
+
+    assert attempt_seeds({"episodes": {"first_seed": 200000, "attempts": 3, "seeds": None}}) == [200000, 200001, 200002]
+    assert attempt_seeds({"episodes": {"first_seed": 7, "attempts": 2}}) == [7, 8]
+    assert attempt_seeds({"episodes": {"first_seed": 0, "attempts": 20, "seeds": [200015, 200009]}}) == [200015, 200009]
+    for bad in ([], [3, 3], [1.5], [-1], "200009", 200009, [True]):
+        with pytest.raises(ValueError, match="episodes.seeds"):
+            attempt_seeds({"episodes": {"first_seed": 0, "attempts": 1, "seeds": bad}})
