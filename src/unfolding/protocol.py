@@ -21,12 +21,11 @@ def attempt_seeds(cfg) -> list[int]:
     seeds = e.get("seeds")
     if seeds is None:
         return [int(e["first_seed"]) + i for i in range(int(e["attempts"]))]
-    if isinstance(seeds, (str, bytes)) or not hasattr(seeds, "__iter__"):
-        raise ValueError(f"episodes.seeds must be a list of integer seeds or null, got {seeds!r}")
-    bad = [s for s in seeds if isinstance(s, bool) or not isinstance(s, int) or s < 0]
-    if bad or not len(seeds) or len(set(seeds)) != len(seeds):
-        raise ValueError(f"episodes.seeds must be a non-empty list of distinct non-negative integers, got {list(seeds)}")
-    return [int(s) for s in seeds]
+    if not isinstance(seeds, (list, tuple)) or not seeds \
+            or any(isinstance(s, bool) or not isinstance(s, int) or s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
+        raise ValueError(f"episodes.seeds must be null or a non-empty list of distinct non-negative integers, "
+                         f"got {seeds!r}")
+    return list(seeds)
 
 
 def check_disjoint(cfg, seeds: list[int]) -> None:
