@@ -6,6 +6,7 @@ defaults:
   - camera: kinect_one
   - data: test
   - policy: folding
+  - models: runs                 # the ONNX files read (models=release: the committed set in models/)
   - cloth@train_cloth: train
   - cloth@cloths.a: a
   - cloth@cloths.b: b
@@ -17,14 +18,6 @@ test_seed: 1000            # seed list of the evaluation frames (training data u
 test_dir: data/${data.name}_{cloth}_s${test_seed}   # {cloth} is filled per cloth
 generate: {workers: 2, max_retries: 5}
 test_configurations: null # read only the first n configurations of each test set (quick looks)
-models:                    # ONNX exports (train.py writes <run>/model.onnx)
-  local: outputs/runs/local_patch/model.onnx
-  global: outputs/runs/global_fcn/model.onnx
-  own: outputs/runs/edge_unet/model.onnx
-  forest_edges: null       # forest baseline (train.py model=forest_edges writes <run>/model.npz)
-  hough_corner: null       # method=hough's Hough forest (train.py model=hough_corner, <run>/model.npz)
-  corner_state: outputs/runs/corner_state/model.onnx   # policy.pattern=learned (train.py model=corner_state)
-  corner_locator: outputs/runs/corner_locator/model.onnx   # policy.locator (train.py model=corner_locator)
 beta: 0.6                  # Eq. 5 (paper: 0.6)
 threshold: 0.5             # a pixel is physical when Y > threshold
 threads: null              # onnxruntime intra-op threads
