@@ -77,6 +77,7 @@ def test_committed_release_matches_its_manifest_config_and_loads_in_the_controll
     for e in m["models"].values():
         assert e["note"], "every released model says how it was made"
     monkeypatch.chdir(ROOT)                                       # the config's paths are from the repository root
-    cfg = OmegaConf.to_container(compose("evaluate", ["models=release", "threads=1"]), resolve=True)
-    ctl = Controller.from_config(cfg, "own")                      # own edges, the corner-state model and the locator
-    assert ctl.policy is not None and ctl.perception is not None
+    over = ["models=release", "threads=1"] + ([] if "corner_locator" in m["models"] else ["policy.locator.states=[]"])
+    cfg = OmegaConf.to_container(compose("evaluate", over), resolve=True)
+    ctl = Controller.from_config(cfg, "own")                      # own edges, the corner-state model (and the locator)
+    assert ctl.policy.state_model is not None and ctl.perception.available == ("own",)

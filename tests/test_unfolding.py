@@ -901,3 +901,23 @@ def test_attempt_seeds_are_a_range_or_an_explicit_list():
     for bad in ([], [3, 3], [1.5], [-1], "200009", 200009, [True]):
         with pytest.raises(ValueError, match="episodes.seeds"):
             attempt_seeds({"episodes": {"first_seed": 0, "attempts": 1, "seeds": bad}})
+
+
+@pytest.mark.slow
+def test_regrasp_probe_scores_the_lift_on_a_cut_off_towel():
+    """scripts/regrasp_probe.py on cloth c's first attempt seed, whose silhouette reaches the frame's
+    bottom (the diagonal corner hangs out of view): the lifted regrasp holds a corner, and without the
+    lift the grasp at the frame's edge takes the hem above it (docs/regrasp_probe.txt)."""
+    import subprocess
+    import sys
+
+    base = [sys.executable, "scripts/regrasp_probe.py", "c", "200000", "1", "policy.pattern=geometric",
+            "policy.locator.states=[]"]
+    lifted = subprocess.run(base, capture_output=True, text=True)
+    assert lifted.returncode == 0, lifted.stderr
+    assert "mask_bottom 0 " in lifted.stdout and "c: 1/1 regrasps hold a corner" in lifted.stdout, lifted.stdout
+    flat = subprocess.run(base + ["policy.regrasp.lift_m=0"], capture_output=True, text=True)
+    assert flat.returncode == 0, flat.stderr
+    assert "MISS" in flat.stdout and "c: 0/1 regrasps hold a corner" in flat.stdout, flat.stdout
+    usage = subprocess.run(base[:3], capture_output=True, text=True)
+    assert usage.returncode == 2 and "regrasp_probe.py c 200000 4" in usage.stderr
