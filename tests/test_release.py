@@ -81,3 +81,21 @@ def test_committed_release_matches_its_manifest_config_and_loads_in_the_controll
     cfg = OmegaConf.to_container(compose("evaluate", over), resolve=True)
     ctl = Controller.from_config(cfg, "own")                      # own edges, the corner-state model (and the locator)
     assert ctl.policy.state_model is not None and ctl.perception.available == ("own",)
+
+
+def test_release_script_checks_and_names_bad_arguments(tmp_path):
+    import subprocess
+    import sys
+
+    run = lambda *a: subprocess.run([sys.executable, "scripts/release_models.py", *a], capture_output=True,
+                                    text=True, cwd=ROOT)
+    ok = run("--check")
+    assert ok.returncode == 0 and "own" in ok.stdout and ok.stdout.count(" OK") == len(read_manifest(ROOT / "models")["models"])
+    r = run("--check", "--out", str(tmp_path))
+    assert r.returncode == 1 and "is not a model release" in r.stderr
+    r = run("own", "--out", str(tmp_path))
+    assert r.returncode == 1 and "models: expected name=value, got 'own'" in r.stderr
+    src = _tiny_onnx(tmp_path / "a.onnx")
+    r = run(f"own={src}", "--note", "own=tiny", "--out", str(tmp_path / "rel"))
+    assert r.returncode == 0, r.stderr
+    assert check_release(tmp_path / "rel")["models"]["own"]["note"] == "tiny"
