@@ -4,6 +4,9 @@ check a release. `python evaluate.py models=release` reads the released set.
   python scripts/release_models.py own=outputs/runs/edge_unet_pair/model.onnx \\
       corner_state=outputs/runs/corner_state/model.onnx --note own="make export-own-pair, ..."
   python scripts/release_models.py --check
+
+configs/models/release.yaml names the released files (models=release); after adding a model, name
+it there too (tests/test_release.py checks that the two agree).
 """
 from __future__ import annotations
 

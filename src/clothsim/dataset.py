@@ -60,6 +60,11 @@ def write_json_atomic(path, obj) -> None:
     _write_atomic(path, lambda f: json.dump(obj, f, indent=2, sort_keys=True), "w")
 
 
+def write_bytes_atomic(path, data: bytes) -> None:
+    """A copied file (a released model) as a whole or not at all."""
+    _write_atomic(path, lambda f: f.write(data), "wb")
+
+
 def write_text_atomic(path, text: str) -> None:
     """Result files (tables, CSV, config.yaml) as a whole or not at all."""
     _write_atomic(path, lambda f: f.write(text), "w")

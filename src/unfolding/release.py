@@ -10,7 +10,7 @@ import json
 import subprocess
 from pathlib import Path
 
-from clothsim.dataset import _write_atomic, write_json_atomic
+from clothsim.dataset import write_bytes_atomic, write_json_atomic
 
 MANIFEST = "MANIFEST.json"
 FORMAT = "unfolding-release/1"
@@ -79,8 +79,7 @@ def write_release(models: dict, folder, *, notes: dict | None = None) -> dict:
     commit = _git_commit()
     for name, src in models.items():
         dst = folder / f"{name}.onnx"
-        data = Path(src).read_bytes()
-        _write_atomic(dst, lambda f: f.write(data), "wb")
+        write_bytes_atomic(dst, Path(src).read_bytes())
         manifest["models"][name] = {"file": dst.name, "sha256": sha256(dst), "bytes": dst.stat().st_size,
                                     "source": str(src), "released": now, "git_commit": commit,
                                     "note": notes.get(name, "")}
