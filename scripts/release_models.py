@@ -43,10 +43,11 @@ def main(argv=None) -> int:
             for name, e in sorted(m["models"].items()):
                 print(f"{name:15s} {e['file']:20s} {e['bytes'] / 1e6:6.2f} MB  sha256 {e['sha256'][:12]}  OK")
             return 0
-        m = write_release(_pairs(a.models, "models"), a.out, notes=_pairs(a.note, "--note"))
+        models = _pairs(a.models, "models")
+        m = write_release(models, a.out, notes=_pairs(a.note, "--note"))
     except (FileNotFoundError, ValueError) as e:
         sys.exit(str(e))
-    print(f"released {sorted(_pairs(a.models, 'models'))} into {a.out}/ ({len(m['models'])} model(s) in the manifest)")
+    print(f"released {sorted(models)} into {a.out}/ ({len(m['models'])} model(s) in the manifest)")
     return 0
 
 
