@@ -77,7 +77,12 @@ paper-data: $(STAMP)
 
 TRAIN_MINUTES ?= 35
 TRAIN_THREADS ?= 2
-TRAIN = $(PY) train.py threads=$(TRAIN_THREADS) trainer.max_epochs=1000 trainer.max_time=00:00:$(TRAIN_MINUTES):00 callbacks.progress.refresh_rate=50
+# TRAIN_EPOCHS=N trains each edge model for N epochs instead of TRAIN_MINUTES of wall clock: the
+# same model on a slower or faster machine (a wall budget gave 37 own-model epochs on one machine
+# and 12 on another; the README's "The models" lists the epochs each recipe reached)
+TRAIN_EPOCHS ?=
+TRAIN_BUDGET = $(if $(TRAIN_EPOCHS),trainer.max_epochs=$(TRAIN_EPOCHS) trainer.max_time=null,trainer.max_epochs=1000 trainer.max_time=00:00:$(TRAIN_MINUTES):00)
+TRAIN = $(PY) train.py threads=$(TRAIN_THREADS) $(TRAIN_BUDGET) callbacks.progress.refresh_rate=50
 
 train-local: $(STAMP) paper-data
 	$(TRAIN) model=local_patch hydra.run.dir=outputs/runs/local_patch

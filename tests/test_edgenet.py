@@ -608,3 +608,25 @@ def test_mirror_average_reads_the_mirrored_frames_pixel():
     # (1, 0) has no partner (the mirrored V_d lacks (1, 3)) and keeps its plain 0.0
     np.testing.assert_allclose(p["own"], [0.0, (0.1 + 0.7) / 2, (0.3 + 0.5) / 2])
     assert vd.sum() == 3
+
+
+@pytest.mark.parametrize("budget,epochs,max_time", [(["TRAIN_EPOCHS=3"], 3, None),
+                                                     (["TRAIN_MINUTES=45"], 1000, "00:00:45:00")])
+def test_make_training_budget_is_epochs_or_wall_clock(budget, epochs, max_time):
+    # the Makefile's recipe line composes into the trainer budget it names (make -n: nothing runs)
+    import shlex
+    import shutil
+
+    from clothsim.configs import compose
+
+    if shutil.which("make") is None:
+        pytest.skip("make is not installed")
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run(["make", "-n", "-s", "-C", str(root), "train-scale-own", *budget],
+                         capture_output=True, text=True, check=True).stdout
+    line = next(ln for ln in out.splitlines() if "train.py" in ln and "model=edge_unet" in ln)
+    args = shlex.split(line)
+    overrides = [a for a in args[args.index("train.py") + 1:] if not a.startswith("hydra.")]
+    cfg = compose("train", overrides)
+    assert cfg.trainer.max_epochs == epochs
+    assert cfg.trainer.max_time == max_time
