@@ -81,6 +81,7 @@ def test_committed_release_matches_its_manifest_config_and_loads_in_the_controll
     cfg = OmegaConf.to_container(compose("evaluate", over), resolve=True)
     ctl = Controller.from_config(cfg, "own")                      # own edges, the corner-state model (and the locator)
     assert ctl.policy.state_model is not None and ctl.perception.available == ("own",)
+    assert (ctl.policy.locator is not None) == ("corner_locator" in m["models"])
 
 
 def test_release_script_checks_and_names_bad_arguments(tmp_path):
