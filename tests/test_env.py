@@ -19,7 +19,7 @@ def test_passes_gymnasium_env_checker(env):
 def test_reset_is_seeded_and_observation_is_what_a_robot_has(env):
     o1, i1 = env.reset(seed=5)
     o2, i2 = env.reset(seed=5)
-    assert set(o1) == {"depth", "intrinsics", "extrinsics", "gripper_poses", "grippers_closed"}
+    assert set(o1) == {"depth", "intrinsics", "extrinsics", "gripper_poses", "grippers_closed", "settled"}
     for k in o1:
         np.testing.assert_array_equal(o1[k], o2[k])
     assert o1["grippers_closed"].tolist() == [1, 0]   # the towel hangs from gripper 0
@@ -40,9 +40,29 @@ def test_actions_run_and_report(env):
     rot = dict(far, type=ACTIONS.index("rotate"), arm=0, angle=np.array([0.5], np.float32))
     obs, r, term, trunc, info = env.step(rot)
     assert info["ok"] and not term
+    # Wait moves nothing: the grippers stay where they were, and the settled flag is the settle's
+    wait = dict(far, type=ACTIONS.index("wait"), arm=0)
+    before = obs["gripper_poses"].copy()
+    obs, r, term, trunc, info = env.step(wait)
+    assert info["action"] == "wait" and info["ok"] and not term
+    np.testing.assert_allclose(obs["gripper_poses"], before, atol=1e-6)
+    assert obs["settled"].tolist() == [int(info["settled"])]
     rel = dict(far, type=ACTIONS.index("release"), arm=0)
     obs, r, term, trunc, info = env.step(rel)
     assert term  # nothing holds the towel any more: it fell
+
+
+def test_settled_flag_says_when_the_settle_ran_out(tiny_cfg):
+    # a settle shorter than its hold time never comes to rest: every frame is flagged as moving
+    e = TowelEnv(tiny_cfg("world.settle.max_time=0.1", "world.settle.hold_time=0.3"))
+    try:
+        obs, info = e.reset(seed=0)
+        assert obs["settled"].tolist() == [0] and info["settled"] is False
+        wait = {"type": ACTIONS.index("wait"), "arm": 1}
+        obs, _, _, _, info = e.step(wait)
+        assert obs["settled"].tolist() == [0] and info["settled"] is False
+    finally:
+        e.close()
 
 
 def test_step_limit_truncates(env):

@@ -9,6 +9,7 @@ from omegaconf import OmegaConf
 from clothsim import labels as L
 from clothsim.camera import look_at
 from clothsim.edges import edge_set
+from clothsim.env import ACTIONS
 from clothsim.params import cloth_params
 from clothsim.scoring import outcome
 from clothsim.states import BACKWARD, FORWARD_VISIBLE, REAL_CORNER
@@ -98,6 +99,26 @@ def test_policy_grasps_the_real_corner_at_its_3d_position(world, eval_cfg):
     obs["grippers_closed"] = np.array([1, 1], np.int8)
     assert pol.act(obs, edges).name == "move"
     assert pol.act(obs, edges).name == "unfold"
+
+
+def test_policy_waits_for_a_moving_cloth_then_acts(world, eval_cfg):
+    w, cfg = world
+    obs, edges, gt, _ = _frame(w, cfg, _diamond(w))
+    pc = dict(eval_cfg["policy"], wait={"max_waits": 2})
+    pol = FoldingPolicy(pc, cfg["world"]["labels"]["gamma"])
+    moving = dict(obs, settled=np.array([0], np.int8))
+    # a frame taken while the cloth still moved is not acted on: Wait, up to max_waits in a row
+    waits = [pol.act(moving, edges) for _ in range(2)]
+    assert [d.name for d in waits] == ["wait", "wait"] and all(d.analysis is None for d in waits)
+    assert waits[0].action["type"] == ACTIONS.index("wait")
+    # then the frame it has is acted on, and the count starts again after an analysed frame
+    assert pol.act(moving, edges).name == "grasp"
+    pol.reset()
+    assert pol.act(dict(obs, settled=np.array([1], np.int8)), edges).name == "grasp"
+    pol.reset()
+    assert pol.act(obs, edges).name == "grasp"          # no flag (another robot): still
+    off = FoldingPolicy(dict(pc, wait={"max_waits": 0}), cfg["world"]["labels"]["gamma"])
+    assert off.act(moving, edges).name == "grasp"
 
 
 def test_policy_rotates_when_both_sides_fold_backward(world, eval_cfg):
@@ -369,7 +390,10 @@ def test_controller_rejects_bad_frames():
            ({"intrinsics": np.diag([0.0, 1.0, 1.0])}, ValueError, "focal lengths"),
            ({"intrinsics": np.full((3, 3), "x")}, TypeError, "intrinsics must be a numeric"),
            ({"extrinsics": 2 * np.eye(4)}, ValueError, "rigid"),
-           ({"extrinsics": np.vstack([np.eye(4)[:3], [0, 0, 1, 1]])}, ValueError, "rigid")]
+           ({"extrinsics": np.vstack([np.eye(4)[:3], [0, 0, 1, 1]])}, ValueError, "rigid"),
+           ({"settled": np.array([2])}, ValueError, "settled must be one flag"),
+           ({"settled": np.array([1, 1])}, ValueError, "settled must be one flag")]
+    check_observation({**good, "settled": np.array([0], np.int8)})
     for change, exc, msg in bad:
         with pytest.raises(exc, match=msg):
             check_observation({**good, **change})

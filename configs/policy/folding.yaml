@@ -47,6 +47,13 @@ locator:                 # (pattern: learned) the corner to grasp from the corne
                          # real corners (the lateral point: 92.2 %) and 98.4 % of visible ones (the
                          # hem's first turn: 42.9 %)
   min_presence: 0.5      # its P(a free corner in the window) below which the hem is followed instead
+wait:                    # (this project's addition) a frame taken while the cloth still moved (the
+                         # Env's settled flag: world.settle's max_time ran out) is not analysed: the
+                         # robot waits (an Env Wait, one more settle) and looks again, up to max_waits
+                         # times in a row, then acts on the frame it has. The large, heavy cloth c
+                         # still turns at 4-7 cm/s 4 s after the initial position or a Rotate, and its
+                         # grasps then found no cloth where the corner had been (0 = never wait)
+  max_waits: 2
 grasp:
   depth_window_px: 3     # depth of the target: a low percentile of the cloth pixels within this
   depth_percentile: 25   # radius (the silhouette's flying pixels lie behind the cloth)

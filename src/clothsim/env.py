@@ -8,7 +8,7 @@ from gymnasium import spaces
 from .scene import SimulationError
 from .world import FREE, World
 
-ACTIONS = ("grasp", "release", "move", "rotate", "shake", "follow_edge", "unfold")
+ACTIONS = ("grasp", "release", "move", "rotate", "shake", "follow_edge", "unfold", "wait")
 
 
 class TowelEnv(gym.Env):
@@ -17,9 +17,12 @@ class TowelEnv(gym.Env):
 
     Observation: depth (H, W) float32 metres with 0 = missing (noisy, as the sensor reports it),
     intrinsics (3, 3), extrinsics (4, 4) camera-to-world, gripper_poses (2, 7) position +
-    quaternion (w, x, y, z) in the world (robot) frame, grippers_closed (2,).
+    quaternion (w, x, y, z) in the world (robot) frame, grippers_closed (2,), settled (1,): 1 when
+    the cloth had come to rest before the frame was taken, 0 when world.settle's max_time ran out
+    with it still moving (a robot watching its camera stream knows this; "wait" gives it longer).
     Action: a dict with type (index into ACTIONS), arm (0/1), target (3,) world point for grasp,
-    path (path_points, 3) world waypoints for move / follow_edge, angle (1,) radians for rotate.
+    path (path_points, 3) world waypoints for move / follow_edge, angle (1,) radians for rotate;
+    wait moves nothing and settles again.
     The reward is 0: scoring uses the ground truth in info["ground_truth"], never the policy.
     """
 
@@ -49,6 +52,7 @@ class TowelEnv(gym.Env):
             "extrinsics": spaces.Box(-np.inf, np.inf, (4, 4), np.float32),
             "gripper_poses": spaces.Box(-np.inf, np.inf, (2, 7), np.float32),
             "grippers_closed": spaces.MultiBinary(2),
+            "settled": spaces.MultiBinary(1),
         })
         self.action_space = spaces.Dict({
             "type": spaces.Discrete(len(ACTIONS)),
@@ -70,7 +74,8 @@ class TowelEnv(gym.Env):
         self._labels = f.get("labels_exact")
         return {"depth": f["depth"], "intrinsics": f["intrinsics"], "extrinsics": f["extrinsics"],
                 "gripper_poses": f["gripper_poses"],
-                "grippers_closed": np.array([self.world.robot.holding(a) for a in (0, 1)], np.int8)}
+                "grippers_closed": np.array([self.world.robot.holding(a) for a in (0, 1)], np.int8),
+                "settled": np.array([self.world.scene.settled], np.int8)}
 
     def ground_truth(self) -> dict:
         """For scoring only: lateral states, corner pixels and visibility, held vertices."""
@@ -103,6 +108,7 @@ class TowelEnv(gym.Env):
         info = dict(self.world.initial_position(self.np_random))
         if self.cfg["world"]["env"]["shape_change"]:
             info["shape_change"] = self.world.shape_change(self.np_random)
+        info["settled"] = bool(self.world.scene.settled)    # the last settle's, as obs["settled"]
         self.steps = 0
         info["ground_truth"] = self.ground_truth()
         obs = self._obs()
@@ -131,6 +137,8 @@ class TowelEnv(gym.Env):
                 res = rb.shake(arm)
             elif name == "follow_edge":
                 res = rb.follow_edge(arm, action["path"])
+            elif name == "wait":
+                res = rb.wait()
             else:
                 res = rb.unfold()
             if not (rb.holding(0) or rb.holding(1)):

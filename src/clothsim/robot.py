@@ -169,6 +169,11 @@ class Robot:
         self._detach(arm)
         return self._result("release", was, "" if was else f"gripper {arm} held nothing")
 
+    def wait(self) -> ActionResult:
+        """Nothing moves: the cloth is given another settle (world.settle) to come to rest, as a
+        robot waits until its camera sees the towel still before it grasps."""
+        return self._result("wait")
+
     def move(self, arm: int, path) -> ActionResult:
         """Move the gripper through the waypoints of path (K x 3, world frame)."""
         arm = self._check_arm(arm)

@@ -142,6 +142,8 @@ class ClothScene:
         self.border = np.concatenate([self.index[:, 0], self.index[nx - 1, 1:], self.index[::-1, ny - 1][1:],
                                       self.index[0, ::-1][1:-1]])  # closed loop, no repeats
         self.time_steps = 0
+        # whether the last settle() came to rest (False: its max_time ran out with the cloth moving)
+        self.settled = True
 
     # --- state ---------------------------------------------------------------------------------
     @property
@@ -211,6 +213,8 @@ class ClothScene:
                 self.check()
             if calm >= need:
                 self.check()
+                self.settled = True
                 return True, steps * self.dt
         self.check()
+        self.settled = False
         return False, steps * self.dt

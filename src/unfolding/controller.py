@@ -60,6 +60,10 @@ def check_observation(obs: dict) -> dict:
     gc = np.asarray(obs["grippers_closed"]).reshape(-1)
     if gc.shape != (2,):
         raise ValueError(f"grippers_closed must hold 2 flags, got {gc.shape}")
+    if "settled" in obs:
+        st = np.asarray(obs["settled"]).reshape(-1)
+        if st.shape != (1,) or st[0] not in (0, 1):
+            raise ValueError(f"settled must be one flag, 1 (the cloth was at rest in the frame) or 0, got {st.tolist()}")
     if not gc.any():
         raise ValueError("neither gripper holds the cloth: the planner starts from the initial position, "
                          "the cloth hanging from gripper 0")

@@ -105,7 +105,8 @@ def run_attempt(env, controller, seed: int, record: bool = False) -> dict:
                                                "coverage": 0.0, "unfolded": False}
     judged = [s["correct"] for s in steps if s.get("correct") is not None]
     res = {"seed": int(seed), "method": controller.method, "declared_done": done, "error": error,
-           "actions": sum(1 for s in steps if s["action"] != "done"), "steps": steps, **out,
+           "actions": sum(1 for s in steps if s["action"] != "done"),
+           "waits": sum(1 for s in steps if s["action"] == "wait"), "steps": steps, **out,
            "classified_steps": len(judged), "correct_steps": int(sum(judged)),
            "correct_all_steps": bool(judged) and all(judged),
            "hidden_seen": any(s.get("true", {}).get(k) == FORWARD_HIDDEN for s in steps for k in ("left", "right"))}

@@ -219,6 +219,7 @@ class FoldingPolicy:
         self.rejects = 0         # spreads the after-Unfold check rejected since the last regrasp
         self.lifts = 0           # lifts of the presenting hand in the current regrasp
         self.pulls = 0           # tension pulls since the last Unfold
+        self.waits = 0           # Waits in a row for a cloth that was still moving in the frame
         self.last_area = None    # m^2: the silhouette's area below the hands before the last pull
         self.holder, self.free = HOLDER, FREE
         self.present = None      # the presenting hand's position (where a regrasp puts the new holder)
@@ -319,7 +320,21 @@ class FoldingPolicy:
                                            f"{self.rejects} spreads rejected: regrasp the lowest point")
             return self._shake(obs, n_path, "restart")
 
+        if self._moving(obs):
+            self.waits += 1
+            return Decision(_action("wait", F, n_path), "wait", "analyse",
+                            note=f"the cloth still moved when the frame was taken: wait ({self.waits} of "
+                                 f"{self.cfg['wait']['max_waits']})")
+        self.waits = 0
         return self._analyse(obs, edges, z_ee, n_path)
+
+    def _moving(self, obs) -> bool:
+        """The frame was taken before the cloth came to rest (obs settled = 0) and policy.wait
+        allows another Wait: a grasp aimed on it would arrive where the corner was. An
+        observation without the flag counts as still."""
+        s = obs.get("settled")
+        moving = s is not None and not bool(np.asarray(s).reshape(-1)[0])
+        return moving and self.waits < int(self.cfg["wait"]["max_waits"])
 
     def _analyse(self, obs, edges, z_ee: float, n_path: int) -> Decision:
         """Seed 003's selector on one frame (the free hand empty and out of view)."""
