@@ -51,9 +51,9 @@ wait:                    # (this project's addition) a frame taken while the clo
                          # Env's settled flag: world.settle's max_time ran out) is not analysed: the
                          # robot waits (an Env Wait, one more settle) and looks again, up to max_waits
                          # times in a row, then acts on the frame it has. The large, heavy cloth c
-                         # still turns at 5-7 cm/s 4 s after a Rotate (it may not settle after the initial
-                         # position either), and its
-                         # grasps then found no cloth where the corner had been (0 = never wait)
+                         # still turns at 5-7 cm/s 4 s after a Rotate (it may not settle after the
+                         # initial position either), and its grasps then found no cloth where the
+                         # corner had been (0 = never wait)
   max_waits: 2
 grasp:
   depth_window_px: 3     # depth of the target: a low percentile of the cloth pixels within this
