@@ -376,6 +376,58 @@ def test_success_plot_draws_rates_at_0_and_100_percent(tmp_path, eval_cfg):
     assert (tmp_path / "u.png").stat().st_size > 0
 
 
+def _attempt_record(cloth, seed, unfolded, fp):
+    """A minimal attempts.jsonl line as episodes.run_attempt writes it (one judged step)."""
+    step = {"phase": "analyse", "action": "grasp", "judged": ["left"], "pred": {"left": 0}, "true": {"left": 0},
+            "correct": True, "ok": True}
+    return {"seed": seed, "method": "own", "cloth": cloth, "declared_done": unfolded, "error": None, "actions": 3,
+            "steps": [step], "held_corners": [0, 1], "adjacent_corners": unfolded, "coverage": 0.95 if unfolded else 0.5,
+            "unfolded": unfolded, "classified_steps": 1, "correct_steps": 1, "correct_all_steps": True,
+            "hidden_seen": False, "fingerprint": fp}
+
+
+def test_report_merges_runs_counting_each_seed_once(tmp_path, capsys):
+    """python -m unfolding.report: a cache holds the lines of older runs beside the new ones and
+    two folders may share seeds; each (cloth, method, seed) counts once (the last line), a
+    fingerprint filter keeps one run's lines, and the mix is reported."""
+    import json
+
+    from unfolding.report import load_attempts, main
+
+    one, two = tmp_path / "one", tmp_path / "two"
+    one.mkdir(), two.mkdir()
+    lines = [_attempt_record("b", s, False, "old") for s in (1, 2)] + \
+        [_attempt_record("b", s, True, "new") for s in (1, 2, 3)]
+    (one / "attempts.jsonl").write_text("\n".join(json.dumps(r) for r in lines) + '\n{"seed": 4, "cut')
+    (two / "attempts.jsonl").write_text(json.dumps(_attempt_record("c", 7, True, "new")) + "\n")
+    results, notes = load_attempts([one / "attempts.jsonl", two / "attempts.jsonl"])
+    assert sorted((r["cloth"], r["seed"], r["unfolded"]) for r in results) == \
+        [("b", 1, True), ("b", 2, True), ("b", 3, True), ("c", 7, True)]
+    assert any("2 attempt(s) run again" in n for n in notes) and any("1 cut line" in n for n in notes)
+    assert not any("mixes" in n for n in notes)          # the old lines were all replaced
+    # without the later lines the old run's attempts stay, and the mix is named
+    (one / "attempts.jsonl").write_text("\n".join(json.dumps(r) for r in lines[:2] + lines[4:]) + "\n")
+    results, notes = load_attempts([one / "attempts.jsonl"])
+    assert len(results) == 3 and any("b/own mixes 2 fingerprints" in n for n in notes)
+    results, notes = load_attempts([one / "attempts.jsonl"], ["new"])
+    assert [r["seed"] for r in results] == [3] and any("2 attempt(s) made under other" in n for n in notes)
+
+    main([str(one), str(two), "--to", str(tmp_path / "merged")])
+    out = capsys.readouterr()
+    assert "b/own mixes 2 fingerprints" in out.err
+    csv_rows = (tmp_path / "merged" / "attempts.csv").read_text().splitlines()
+    assert len(csv_rows) == 1 + 4 and (tmp_path / "merged" / "tables12.txt").is_file()
+    with pytest.raises(SystemExit):                       # several folders need --to
+        main([str(one), str(two)])
+    with pytest.raises(SystemExit, match="does not exist"):
+        main([str(tmp_path / "nowhere")])
+    with pytest.raises(SystemExit, match="no attempts"):
+        main([str(one), "--fingerprint", "other"])
+    (two / "attempts.jsonl").write_text('{"seed": 1}\n')
+    with pytest.raises(SystemExit, match="not an attempt record"):
+        main([str(two)])
+
+
 def test_controller_rejects_bad_frames():
     good = {"depth": np.full((424, 512), 0.8, np.float32), "intrinsics": np.eye(3), "extrinsics": np.eye(4),
             "gripper_poses": np.zeros((2, 7)), "grippers_closed": np.array([1, 0])}

@@ -180,29 +180,80 @@ def strip(results: list, path: Path, max_frames: int = 10) -> None:
         write_png_atomic(path, np.vstack(rows))
 
 
+def load_attempts(paths, fingerprints=None) -> tuple[list, list]:
+    """The attempts of one or more attempts.jsonl files, one per (cloth, method, seed): a cache
+    keeps the lines of runs made under other code, config or models beside the new ones, and a
+    seed run twice must not count twice. The last line of a key wins (the newest run; files in
+    the order given). With fingerprints, only lines made under one of them are kept. Returns
+    (results, notes), the notes saying what was dropped and which fingerprints the tables mix."""
+    keep = set(fingerprints) if fingerprints else None
+    by_key: dict = {}
+    notes, replaced, dropped, cut = [], 0, 0, 0
+    for path in paths:
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"{path} does not exist (run evaluate.py with out={path.parent} first)")
+        for line in path.read_text().splitlines():
+            try:
+                r = json.loads(line)
+            except json.JSONDecodeError:
+                cut += 1  # a line cut by an interrupted run
+                continue
+            if not isinstance(r, dict) or not {"cloth", "method", "seed"} <= r.keys():
+                raise ValueError(f"{path}: a line without cloth, method and seed is not an attempt record: {line[:80]!r}")
+            if keep is not None and r.get("fingerprint") not in keep:
+                dropped += 1
+                continue
+            key = (r["cloth"], r["method"], r["seed"])
+            replaced += key in by_key
+            by_key[key] = r
+    if cut:
+        notes.append(f"{cut} cut line(s) skipped")
+    if dropped:
+        notes.append(f"{dropped} attempt(s) made under other fingerprints than {sorted(keep)} dropped")
+    if replaced:
+        notes.append(f"{replaced} attempt(s) run again later: only the last line of each seed counts")
+    groups: dict = {}
+    for (cloth, method, _), r in by_key.items():
+        fp = groups.setdefault(f"{cloth}/{method}", {})
+        fp[r.get("fingerprint")] = fp.get(r.get("fingerprint"), 0) + 1
+    for k, fp in sorted(groups.items()):
+        if len(fp) > 1:
+            notes.append(f"{k} mixes {len(fp)} fingerprints (code, config or models): "
+                         + ", ".join(f"{f} x{n}" for f, n in sorted(fp.items(), key=lambda t: -t[1])))
+    return list(by_key.values()), notes
+
+
 def main(argv=None) -> None:
-    """python -m unfolding.report OUT: Tables 1-2 from OUT/attempts.jsonl (e.g. of a run that is
-    still going, or was stopped), with the paper's numbers from configs/evaluate.yaml."""
+    """python -m unfolding.report OUT [OUT ...] [--to DIR]: Tables 1-2 from OUT/attempts.jsonl
+    (e.g. of a run that is still going, or was stopped; several OUTs are merged, one attempt per
+    cloth, method and seed), with the paper's numbers from configs/evaluate.yaml."""
     import argparse
+    import sys
 
     from omegaconf import OmegaConf
 
     from clothsim.configs import compose
 
     ap = argparse.ArgumentParser(description=main.__doc__)
-    ap.add_argument("out", type=Path)
+    ap.add_argument("out", type=Path, nargs="+", help="evaluate.py out folder(s) holding attempts.jsonl")
+    ap.add_argument("--to", type=Path, default=None,
+                    help="where the tables, csv and png go (default: the single OUT; needed with several)")
+    ap.add_argument("--fingerprint", action="append", default=None,
+                    help="keep only attempts made under this fingerprint (repeatable)")
     a = ap.parse_args(argv)
-    cache = a.out / "attempts.jsonl"
-    if not cache.is_file():
-        raise SystemExit(f"{cache} does not exist (run evaluate.py with out={a.out} first)")
-    results = []
-    for line in cache.read_text().splitlines():
-        try:
-            results.append(json.loads(line))
-        except json.JSONDecodeError:
-            continue
+    if a.to is None and len(a.out) > 1:
+        ap.error("several OUT folders: say where the tables go with --to DIR")
+    try:
+        results, notes = load_attempts([o / "attempts.jsonl" for o in a.out], a.fingerprint)
+    except (FileNotFoundError, ValueError) as e:
+        raise SystemExit(str(e))
+    for n in notes:
+        print(f"note: {n}", file=sys.stderr)
+    if not results:
+        raise SystemExit("no attempts to report" + (f" ({'; '.join(notes)})" if notes else ""))
     cfg = OmegaConf.to_container(compose("evaluate", []), resolve=True)
-    print(write(summarise(results), results, cfg, a.out))
+    print(write(summarise(results), results, cfg, a.to or a.out[0]))
 
 
 if __name__ == "__main__":
