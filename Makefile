@@ -162,14 +162,27 @@ evaluate: $(STAMP)
 # The closed-loop protocol (issue 4): seed 003's 20 attempts per cloth with the own model and with
 # the oracle, then 100 more per unseen cloth for tighter intervals; reproduce-fused adds the
 # paper's fused (local + global) detector in the loop on the same 20 seeds (same cache, resumes).
-# Needs the trained models (make table3).
+# Needs the trained models (make table3), or REPRO_MODELS=release: the committed models/ (checked
+# against models/MANIFEST.json; no training), into outputs/reproduce/release/.
 REPRO = outputs/reproduce
+REPRO_MODELS ?= runs
+ifeq ($(REPRO_MODELS),release)
+REPRO_ARGS = models=release
+REPRO_OUT = $(REPRO)/release
+REPRO_CHECK = $(PY) scripts/release_models.py --check
+else ifeq ($(REPRO_MODELS),runs)
+REPRO_ARGS = $(EVAL_MODELS)
+REPRO_OUT = $(REPRO)
+REPRO_CHECK = for f in outputs/runs/local_patch_scale/model.onnx outputs/runs/global_fcn/model.onnx outputs/runs/edge_unet_pair/model.onnx outputs/runs/corner_state/model.onnx outputs/runs/corner_locator/model.onnx; do \
+	  test -f $$f || { echo "missing $$f: train the models first (make -j2 models TRAIN_MINUTES=45 TRAIN_THREADS=1, about 3 hours on 2 cores), or make reproduce REPRO_MODELS=release"; exit 1; }; done
+else
+REPRO_CHECK = echo "REPRO_MODELS must be runs (outputs/runs/, make models) or release (models/), got $(REPRO_MODELS)"; exit 2
+endif
 reproduce: $(STAMP)
-	@for f in outputs/runs/local_patch_scale/model.onnx outputs/runs/global_fcn/model.onnx outputs/runs/edge_unet_pair/model.onnx outputs/runs/corner_state/model.onnx outputs/runs/corner_locator/model.onnx; do \
-	  test -f $$f || { echo "missing $$f: train the models first (make -j2 models TRAIN_MINUTES=45 TRAIN_THREADS=1, about 3 hours on 2 cores)"; exit 1; }; done
-	time $(PY) evaluate.py $(EVAL_MODELS) stages=[episodes] episodes.attempts=20 'episodes.methods=[own,oracle]' out=$(REPRO)/p20
-	time $(PY) evaluate.py $(EVAL_MODELS) stages=[episodes] episodes.attempts=100 \
-	  episodes.first_seed=200000 'episodes.methods=[own,oracle]' 'episodes.cloths=[a,b,c,d]' out=$(REPRO)/p100
+	@$(REPRO_CHECK)
+	time $(PY) evaluate.py $(REPRO_ARGS) stages=[episodes] episodes.attempts=20 'episodes.methods=[own,oracle]' out=$(REPRO_OUT)/p20
+	time $(PY) evaluate.py $(REPRO_ARGS) stages=[episodes] episodes.attempts=100 \
+	  episodes.first_seed=200000 'episodes.methods=[own,oracle]' 'episodes.cloths=[a,b,c,d]' out=$(REPRO_OUT)/p100
 
 reproduce-fused: $(STAMP)
 	time $(PY) evaluate.py $(EVAL_MODELS) stages=[episodes] episodes.attempts=20 'episodes.methods=[own,oracle,fused]' out=$(REPRO)/p20
