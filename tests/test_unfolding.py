@@ -403,7 +403,7 @@ def test_report_merges_runs_counting_each_seed_once(tmp_path, capsys):
     results, notes = load_attempts([one / "attempts.jsonl", two / "attempts.jsonl"])
     assert sorted((r["cloth"], r["seed"], r["unfolded"]) for r in results) == \
         [("b", 1, True), ("b", 2, True), ("b", 3, True), ("c", 7, True)]
-    assert any("2 attempt(s) run again" in n for n in notes) and any("1 cut line" in n for n in notes)
+    assert any("2 attempt(s) run again" in n for n in notes)    # (and the cut last line is dropped)
     assert not any("mixes" in n for n in notes)          # the old lines were all replaced
     # without the later lines the old run's attempts stay, and the mix is named
     (one / "attempts.jsonl").write_text("\n".join(json.dumps(r) for r in lines[:2] + lines[4:]) + "\n")
@@ -425,6 +425,9 @@ def test_report_merges_runs_counting_each_seed_once(tmp_path, capsys):
         main([str(one), "--fingerprint", "other"])
     (two / "attempts.jsonl").write_text('{"seed": 1}\n')
     with pytest.raises(SystemExit, match="not an attempt record"):
+        main([str(two)])
+    (two / "attempts.jsonl").write_text('{"seed": 1, "cut\n' + json.dumps(_attempt_record("c", 7, True, "new")) + "\n")
+    with pytest.raises(SystemExit, match="line 1 is not JSON"):   # only a last line may be cut
         main([str(two)])
 
 

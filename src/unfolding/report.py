@@ -186,29 +186,25 @@ def load_attempts(paths, fingerprints=None) -> tuple[list, list]:
     seed run twice must not count twice. The last line of a key wins (the newest run; files in
     the order given). With fingerprints, only lines made under one of them are kept. Returns
     (results, notes), the notes saying what was dropped and which fingerprints the tables mix."""
+    from clothsim.dataset import read_jsonl
+
     keep = set(fingerprints) if fingerprints else None
     by_key: dict = {}
-    notes, replaced, dropped, cut = [], 0, 0, 0
+    notes, replaced, dropped = [], 0, 0
     for path in paths:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"{path} does not exist (run evaluate.py with out={path.parent} first)")
-        for line in path.read_text().splitlines():
-            try:
-                r = json.loads(line)
-            except json.JSONDecodeError:
-                cut += 1  # a line cut by an interrupted run
-                continue
+        for r in read_jsonl(path):      # a cut last line (an interrupted run) is dropped
             if not isinstance(r, dict) or not {"cloth", "method", "seed"} <= r.keys():
-                raise ValueError(f"{path}: a line without cloth, method and seed is not an attempt record: {line[:80]!r}")
+                raise ValueError(f"{path}: a line without cloth, method and seed is not an attempt record: "
+                                 f"{json.dumps(r)[:80]}")
             if keep is not None and r.get("fingerprint") not in keep:
                 dropped += 1
                 continue
             key = (r["cloth"], r["method"], r["seed"])
             replaced += key in by_key
             by_key[key] = r
-    if cut:
-        notes.append(f"{cut} cut line(s) skipped")
     if dropped:
         notes.append(f"{dropped} attempt(s) made under other fingerprints than {sorted(keep)} dropped")
     if replaced:
