@@ -4,11 +4,12 @@ from __future__ import annotations
 import csv
 import io
 import json
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
 
-from clothsim.dataset import save_figure_atomic, write_png_atomic, write_text_atomic
+from clothsim.dataset import read_jsonl, save_figure_atomic, write_png_atomic, write_text_atomic
 from clothsim.states import STATE_NAMES
 from edgenet.evaluation import wilson
 
@@ -186,8 +187,6 @@ def load_attempts(paths, fingerprints=None) -> tuple[list, list]:
     seed run twice must not count twice. The last line of a key wins (the newest run; files in
     the order given). With fingerprints, only lines made under one of them are kept. Returns
     (results, notes), the notes saying what was dropped and which fingerprints the tables mix."""
-    from clothsim.dataset import read_jsonl
-
     keep = set(fingerprints) if fingerprints else None
     by_key: dict = {}
     notes, replaced, dropped = [], 0, 0
@@ -211,12 +210,11 @@ def load_attempts(paths, fingerprints=None) -> tuple[list, list]:
         notes.append(f"{replaced} attempt(s) run again later: only the last line of each seed counts")
     groups: dict = {}
     for (cloth, method, _), r in by_key.items():
-        fp = groups.setdefault(f"{cloth}/{method}", {})
-        fp[r.get("fingerprint")] = fp.get(r.get("fingerprint"), 0) + 1
+        groups.setdefault(f"{cloth}/{method}", Counter())[r.get("fingerprint")] += 1
     for k, fp in sorted(groups.items()):
         if len(fp) > 1:
             notes.append(f"{k} mixes {len(fp)} fingerprints (code, config or models): "
-                         + ", ".join(f"{f} x{n}" for f, n in sorted(fp.items(), key=lambda t: -t[1])))
+                         + ", ".join(f"{f} x{n}" for f, n in fp.most_common()))
     return list(by_key.values()), notes
 
 
