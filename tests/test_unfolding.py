@@ -1,6 +1,7 @@
 """The planner on hand-made cloth shapes (no physics), the controller's input checks, the
 ground-truth scoring, and one closed-loop attempt."""
 import json
+import os
 
 import numpy as np
 import pytest
@@ -498,6 +499,10 @@ def test_cached_attempts_are_keyed_by_config_and_models(tmp_path, eval_cfg):
     assert fingerprint(c, "fused") == b_fused  # ... and only its own
     loc.write_bytes(b"zzz")
     assert fingerprint(c, "fused") != b_fused
+    # the same content under a new time (a fresh clone, a copy) is the same model
+    b = fingerprint(c, "own")
+    os.utime(own, ns=(own.stat().st_atime_ns, own.stat().st_mtime_ns + 10 ** 10))
+    assert fingerprint(c, "own") == b
 
 
 def test_cached_attempts_survive_a_cut_last_line(tmp_path, eval_cfg, monkeypatch):

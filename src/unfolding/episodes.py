@@ -156,6 +156,11 @@ def _task(task):
     return r
 
 
+# unfolding modules that no attempt runs (tables and figures from finished attempts, the model
+# release, the corner models' training): editing them leaves cached attempts valid
+NOT_IN_ATTEMPTS = ("report.py", "release.py", "statetrain.py")
+
+
 def fingerprint(cfg: dict, method: str | None = None) -> str:
     """What an attempt's result depends on besides its seed: the world, camera, cloths, policy and
     model files, and the source of the packages that run it. Cached attempts made under another
@@ -177,9 +182,12 @@ def fingerprint(cfg: dict, method: str | None = None) -> str:
             used.add("corner_locator")
     for k, v in sorted((cfg.get("models") or {}).items()):
         if k in used and v and Path(v).is_file():
-            h.update(f"{k}:{Path(v).stat().st_size}:{Path(v).stat().st_mtime_ns}".encode())
+            # the file's content, not its size and time: a fresh clone or a copy of the same
+            # model gives the same fingerprint, so results made in two checkouts compare as one code
+            h.update(f"{k}:".encode() + hashlib.sha256(Path(v).read_bytes()).digest())
     root = Path(__file__).resolve().parents[1]
-    files = [*sorted((root / "clothsim").rglob("*.py")), *sorted((root / "unfolding").rglob("*.py")),
+    files = [*sorted((root / "clothsim").rglob("*.py")),
+             *(f for f in sorted((root / "unfolding").rglob("*.py")) if f.name not in NOT_IN_ATTEMPTS),
              *(root / "edgenet" / f for f in ("runtime.py", "pipeline.py", "preprocess.py"))]
     for f in files:
         h.update(f.read_bytes())
