@@ -1,11 +1,13 @@
 """Reading evaluate.py's attempts.jsonl files for the diagnostic scripts (verify_thresholds.py,
-grasp_outcomes.py): each attempt once, however many files or resumed runs hold it; and the seed
-lists the scripts that run attempts themselves take (tension_pull.py, grasp_miss.py)."""
+grasp_outcomes.py): each attempt once, however many files or resumed runs hold it, by the
+tables' rule; and the seed lists the scripts that run attempts themselves take
+(tension_pull.py, grasp_miss.py)."""
 from __future__ import annotations
 
 from pathlib import Path
 
-from clothsim.dataset import read_jsonl
+import unfolding  # noqa: F401  (import-order guard: edgenet before mujoco)
+from unfolding.report import load_attempts
 
 
 def seeds(text: str) -> list[int]:
@@ -25,18 +27,14 @@ def missing(paths) -> str | None:
     return None
 
 
-def records(paths, cloths=None, fingerprint=None):
-    """The attempts in paths (a cut last line is dropped), each (cloth, method, seed,
-    fingerprint) once; only those of `cloths`, and of one run's `fingerprint` (an out dir keeps
-    the records of earlier code versions too), when given."""
-    seen = set()
-    for p in paths:
-        for r in read_jsonl(p):
-            if cloths and r.get("cloth") not in cloths:
-                continue
-            if fingerprint and r.get("fingerprint") != fingerprint:
-                continue
-            key = (r.get("cloth"), r["method"], r["seed"], r.get("fingerprint"))
-            if key not in seen:
-                seen.add(key)
-                yield r
+def records(paths, cloths=None, fingerprint=None) -> list:
+    """The attempts in paths counted as the tables count them (unfolding.report.load_attempts:
+    each cloth, method and seed once, the last line winning; a cut last line dropped); only those
+    of `cloths`, and of one run's `fingerprint` (an out dir keeps the records of earlier code
+    versions too), when given. What was dropped or mixed is said on stderr."""
+    import sys
+
+    res, notes = load_attempts(paths, [fingerprint] if fingerprint else None)
+    for n in notes:
+        print(f"note: {n}", file=sys.stderr)
+    return [r for r in res if not cloths or r.get("cloth") in cloths]
