@@ -4,6 +4,7 @@ tables' rule; and the seed lists the scripts that run attempts themselves take
 (tension_pull.py, grasp_miss.py)."""
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import unfolding  # noqa: F401  (import-order guard: edgenet before mujoco)
@@ -32,8 +33,6 @@ def records(paths, cloths=None, fingerprint=None) -> list:
     each cloth, method and seed once, the last line winning; a cut last line dropped); only those
     of `cloths`, and of one run's `fingerprint` (an out dir keeps the records of earlier code
     versions too), when given. What was dropped or mixed is said on stderr."""
-    import sys
-
     res, notes = load_attempts(paths, [fingerprint] if fingerprint else None)
     for n in notes:
         print(f"note: {n}", file=sys.stderr)
