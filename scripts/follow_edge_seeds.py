@@ -47,13 +47,11 @@ def main(argv=None) -> int:
         print(f"--cloth must be one of {sorted(cfg['episode_cloths'])}, got {a.cloth!r}", file=sys.stderr)
         return 2
     out = Path(a.out)
-    done = {r["seed"] for r in read_jsonl(out) if r.get("cloth") == a.cloth} if out.is_file() else set()
+    # repair: a run killed mid-line leaves a cut last line; it is cut off so appends start afresh
+    done = {r["seed"] for r in read_jsonl(out, repair=True) if r.get("cloth") == a.cloth}
     env = TowelEnv({"world": cfg["world"], "camera": cfg["camera"], "cloth": cfg["episode_cloths"][a.cloth]})
     n = 0
-    cut = out.is_file() and out.stat().st_size and not out.read_bytes().endswith(b"\n")
     with out.open("a") as f:
-        if cut:                 # a run killed mid-line: read_jsonl dropped it; start a new line
-            f.write("\n")
         for s in seeds(a.seeds):
             if s in done:
                 continue
