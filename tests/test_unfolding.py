@@ -1005,3 +1005,39 @@ def test_regrasp_probe_scores_the_lift_on_a_cut_off_towel():
     assert "MISS" in flat.stdout and "c: 0/1 regrasps hold a corner" in flat.stdout, flat.stdout
     usage = subprocess.run(base[:3], capture_output=True, text=True)
     assert usage.returncode == 2 and "regrasp_probe.py c 200000 4" in usage.stderr
+
+
+@pytest.mark.parametrize("then", ["spread", "look"])
+def test_after_a_follow_edge_the_policy_spreads_or_releases_to_look_again(world, eval_cfg, then):
+    """policy.follow.then: spread goes on to the Unfold with what the slide holds; look (seed
+    003's "reveal the corner, then grasp it") releases, leaves the view and analyses a new frame,
+    once per run of hidden readings: a second slide in a row spreads."""
+    from clothsim.states import FORWARD_HIDDEN
+
+    class Hidden:
+        def probabilities(self, depth, z, rows, cols, prob, a):
+            p = np.array([0, 0, 0, 1, 0], np.float32)
+            return {"left": p, "right": p}
+
+    w, cfg = world
+    pos, _ = _fold(_diamond(w), w.scene, 1, 0.12, 0.02)
+    obs, edges, _, _ = _frame(w, cfg, pos)
+    gamma = cfg["world"]["labels"]["gamma"]
+    pc = dict(eval_cfg["policy"], pattern="learned", locator=dict(eval_cfg["policy"]["locator"], states=[]),
+              follow=dict(eval_cfg["policy"]["follow"], then=then))
+    pol = FoldingPolicy(pc, gamma, state_model=Hidden())
+    d = pol.act(obs, edges)
+    assert d.name == "follow_edge" and pol.phase == "follow_check", d.note
+    assert d.analysis[d.side].state == FORWARD_HIDDEN
+    held = dict(obs, grippers_closed=np.array([1, 1], np.int8))
+    d = pol.act(held, edges)
+    if then == "spread":
+        assert (d.name, d.phase) == ("move", "spread")
+        return
+    assert (d.name, d.phase) == ("release", "follow") and pol.looked
+    assert (pol.act(obs, edges).name, pol.phase) == ("move", "analyse")     # the free hand leaves the view
+    d = pol.act(obs, edges)                   # a new frame: hidden again, a second slide
+    assert d.name == "follow_edge" and pol.phase == "follow_check"
+    assert (pol.act(held, edges).name, pol.phase) == ("move", "unfold")     # ... which spreads
+    with pytest.raises(ValueError, match="policy.follow.then must be spread or look"):
+        FoldingPolicy(dict(pc, follow=dict(pc["follow"], then="peek")), gamma)

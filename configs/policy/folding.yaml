@@ -69,6 +69,13 @@ grasp:
 follow:
   extension_px: 12       # Follow-Edge continues this far past the end of the visible hem
   direction_points: 6    # ... in the direction of the hem's last this many path points
+  then: look             # after the slide: look (seed 003's "reveal the corner, grasp it": release, look
+                         # again and act on the new frame; one look per run of hidden readings, a second
+                         # slide in a row spreads) or spread (the slide's end is taken as the corner: go
+                         # on to the Unfold). Chosen on the training towel only (scripts/follow_edge_probe.py
+                         # --finish, the 17 hidden lateral points of 101 scanned resets,
+                         # docs/follow_edge_probe_train.txt): the slide held an adjacent corner 0 of 17
+                         # times; both unfold 17 of 17, look in 9.8 actions per attempt, spread in 13.6
   min_p: 0.55            # (pattern: learned) a forward-hidden reading with P(forward_hidden) below this
                          # whose runner-up is folded backward is read as backward (Rotate; null = off).
                          # On the training towel's validation configurations (own edges) the net reads

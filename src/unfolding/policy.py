@@ -204,6 +204,8 @@ class FoldingPolicy:
     def __init__(self, cfg: dict, gamma: float, state_model=None, locator=None):
         self.cfg, self.gamma = cfg, float(gamma)
         check_taper(cfg["verify"].get("taper"))
+        if cfg["follow"].get("then", "spread") not in ("spread", "look"):
+            raise ValueError(f"policy.follow.then must be spread or look, got {cfg['follow']['then']!r}")
         span_symmetry(1.0, 1.0, cfg["verify"].get("span_ref_m"))     # a bad span_ref_m fails here, not at the first Unfold
         self.state_model = state_model
         self.locator = locator
@@ -220,6 +222,7 @@ class FoldingPolicy:
         self.lifts = 0           # lifts of the presenting hand in the current regrasp
         self.pulls = 0           # tension pulls since the last Unfold
         self.waits = 0           # Waits in a row for a cloth that was still moving in the frame
+        self.looked = False      # (follow.then: look) the last Follow-Edge was released to look again
         self.last_area = None    # m^2: the silhouette's area below the hands before the last pull
         self.holder, self.free = HOLDER, FREE
         self.present = None      # the presenting hand's position (where a regrasp puts the new holder)
@@ -269,6 +272,14 @@ class FoldingPolicy:
         z_ee = z_ee_from(obs["extrinsics"], obs["gripper_poses"][H])
         if self.phase in ("spread", "unfold", "tension", "verify") and not closed[F]:
             self.phase = "retreat"          # the free hand lost the cloth
+        if self.phase == "follow_check":
+            if closed[F] and self.cfg["follow"].get("then", "spread") == "look" and not self.looked:
+                # seed 003: the slide reveals the corner, which is then grasped from a new frame
+                self.looked = True
+                self.phase = "retreat"
+                return Decision(_action("release", F, n_path), "release", "follow",
+                                note="the slide may have revealed the corner: release and look again")
+            self.phase = "grasp_check"
         if self.phase == "grasp_check":
             self.phase = "spread" if closed[F] else "analyse"
             self.misses = 0 if closed[F] else self.misses + 1
@@ -365,6 +376,8 @@ class FoldingPolicy:
         if best.state in ACTIONABLE:
             self.acted_side = best.side
             self.shakes = 0
+        if best.state != FORWARD_HIDDEN:
+            self.looked = False
         if best.state in (REAL_CORNER, FORWARD_VISIBLE):
             px = self.inward(best.corner, mask, inward)
             self.phase = "grasp_check"
@@ -372,15 +385,8 @@ class FoldingPolicy:
             return Decision(_action("grasp", F, n_path, target=self.to_world(px, obs, mask, pct)), "grasp", "analyse",
                             a, best.side, [px], best.reason)
         if best.state == FORWARD_HIDDEN:
-            path = np.asarray(best.path, float)
-            ext = float(self.cfg["follow"]["extension_px"])
-            if len(path) >= 2 and ext > 0:
-                d = path[-1] - path[max(0, len(path) - int(self.cfg["follow"]["direction_points"]))]
-                path = np.vstack([path, path[-1] + d / (np.linalg.norm(d) + 1e-9) * ext])
-            pts = resample(path, n_path)
-            pts = [self.inward(p, mask, inward) for p in pts]
-            world = np.stack([self.to_world(p, obs, mask) for p in pts])
-            self.phase = "grasp_check"
+            pts, world = self.follow_path(best.path, obs, mask, inward, n_path)
+            self.phase = "follow_check"
             return Decision(_action("follow_edge", F, n_path, path=world), "follow_edge", "analyse", a, best.side,
                             pts, best.reason)
         if best.state == BACKWARD and self.rotations < int(self.cfg["max_rotations"]):
@@ -389,6 +395,19 @@ class FoldingPolicy:
                             "rotate", "analyse", a, best.side, [best.pixel], best.reason)
         self.rotations = 0
         return self._shake(obs, n_path, "analyse", a, best, best.reason or "no pattern")
+
+    def follow_path(self, path, obs, mask, inward: int, n_path: int) -> tuple[list, np.ndarray]:
+        """(image points, world waypoints) of a Follow-Edge along the followed hem `path` (col,
+        row), extended follow.extension_px past its visible end in the direction of its last
+        follow.direction_points points."""
+        path = np.asarray(path, float)
+        f = self.cfg["follow"]
+        ext = float(f["extension_px"])
+        if len(path) >= 2 and ext > 0:
+            d = path[-1] - path[max(0, len(path) - int(f["direction_points"]))]
+            path = np.vstack([path, path[-1] + d / (np.linalg.norm(d) + 1e-9) * ext])
+        pts = [self.inward(p, mask, inward) for p in resample(path, n_path)]
+        return pts, np.stack([self.to_world(p, obs, mask) for p in pts])
 
     def _learned_states(self, a: dict, depth, z_ee: float, edges) -> None:
         """Replace each lateral point's pattern with the learned classifier's, and find where to
@@ -441,6 +460,7 @@ class FoldingPolicy:
         """Shake, or (recover: regrasp) hang the towel from the other corner when the last Shake
         did not lead to a grasp: shaking again would show the same frames."""
         side, px = (lat.side, [lat.pixel]) if lat is not None else (None, [])
+        self.looked = False        # a Shake (or a regrasp) ends a run of hidden readings
         if self.cfg["recover"] == "regrasp" and self.shakes >= int(self.cfg["max_shakes"]) and analysis is not None:
             self.shakes = 0
             return self._regrasp_start(obs, analysis, n_path, note + "; shaken already: regrasp the lowest point")
@@ -449,6 +469,7 @@ class FoldingPolicy:
 
     def _regrasp_start(self, obs, analysis, n_path: int, note: str) -> Decision:
         mask = analysis["mask"]
+        self.looked = False
         if mask.sum() < self.cfg["corners"]["min_cloth_px"]:
             return Decision(_action("shake", self.holder, n_path), "shake", "analyse", analysis, note="no cloth to regrasp")
         lift = self._lift(obs, mask, n_path, note)

@@ -1,0 +1,168 @@
+"""Does a Follow-Edge reach the hidden corner? A probe on lateral points that are truly folded
+forward with the corner hidden (ground truth picks the cases; the policy's own code plans the
+slide from the frame: corners.locate's followed hem, FoldingPolicy.follow_path).
+
+For each case the Env is reset to the seed, the free hand slides along the planned path, and the
+mesh scores the slide: the material distance (m) from each pinch to the nearest free corner
+adjacent to the held one (first, closest, last pinch) and whether the hand holds a corner after
+it (world.success.corner_tol from the patch's centre; `adjacent`: one adjacent to the held
+corner, which an Unfold needs). It also says where the hidden corner was in the frame: its image distance from the visible
+hem's end (px) and how far it lay behind the frame's depth at its pixel (m, + = behind the
+visible surface, i.e. occluded). With --finish, the policy then goes on from the slide as in an
+attempt (spread, Unfold, check, ...) and the attempt's outcome is scored too.
+
+Scoring only: the mesh never steers. Cases come from scripts/follow_edge_seeds.py's scan.
+
+  python scripts/follow_edge_probe.py --scan docs/follow_edge_seeds_train.jsonl models=release
+  python scripts/follow_edge_probe.py --cases 300046:left,300152:left policy.follow.extension_px=24
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import unfolding  # noqa: F401  (import-order guard: edgenet before mujoco)
+import numpy as np
+from omegaconf import OmegaConf
+
+from clothsim.camera import project
+from clothsim.configs import compose
+from clothsim.dataset import read_jsonl
+from clothsim.env import TowelEnv
+from clothsim.robot import Robot
+from clothsim.states import FORWARD_HIDDEN, STATE_NAMES
+from edgenet.pipeline import z_ee_from
+from unfolding.controller import Controller, OracleController
+from unfolding.corners import analyse
+from unfolding.policy import Decision, _action
+
+_SLIDE: list = []
+_attach = Robot._attach
+
+
+def _recording_attach(self, arm, verts):
+    """The world's attach, recording each pinch of the slide."""
+    _SLIDE.append(np.asarray(verts, int).copy())
+    return _attach(self, arm, verts)
+
+
+def cases_from(scan: str | None, given: str | None, cloth: str) -> list[tuple[int, str]]:
+    if given:
+        out = []
+        for c in given.split(","):
+            s, side = c.split(":")
+            if side not in ("left", "right"):
+                raise SystemExit(f"--cases: side must be left or right, got {side!r} in {c!r}")
+            out.append((int(s), side))
+        return out
+    rows = read_jsonl(scan)
+    return [(r["seed"], side) for r in rows if r.get("cloth") == cloth
+            for side in ("left", "right") if r[side] == STATE_NAMES[FORWARD_HIDDEN]]
+
+
+def probe(env, ctl, seed: int, side: str, finish: bool) -> dict:
+    oracle = ctl.method == "oracle"
+    obs, info = env.reset(seed=seed)
+    ctl.reset()
+    pol = ctl.policy
+    gt = info["ground_truth"]
+    row = {"seed": seed, "side": side, "true": STATE_NAMES[int(gt[side]["state"])]}
+    edges = ctl.edges(obs, **({"labels": info["oracle_labels"]} if oracle else {}))
+    z_ee = z_ee_from(obs["extrinsics"], obs["gripper_poses"][pol.holder])
+    gpx = pol._gripper_pixels(obs)[pol.holder]
+    a = analyse(obs["depth"], z_ee, pol.gamma, *edges, pol.cfg["corners"], held_px=gpx)
+    _, path, where = pol.target(a, a[side], FORWARD_HIDDEN)
+    if not path:
+        row.update(planned=False, note=where)
+        return row
+    n_path = int(pol.cfg["path_points"])
+    pts, world = pol.follow_path(path, obs, a["mask"], int(pol.cfg["grasp"]["inward_px"]), n_path)
+    # where the hidden corner is: the adjacent free corner nearest to the planned slide's end
+    free = pol.free
+    verts, corners, uv = np.asarray(gt["vertices"]), np.asarray(gt["corners"]), env.world.scene.uv
+    hc = gt["outcome"]["held_corners"][pol.holder]
+    cand = [(hc + 1) % 4, (hc + 3) % 4] if hc >= 0 else list(range(4))
+    k = min(cand, key=lambda j: np.linalg.norm(verts[corners[j]] - world[-1]))
+    cv = verts[corners[k]]
+    K, T = obs["intrinsics"].astype(float), obs["extrinsics"].astype(float)
+    cpx = project(cv[None], K, T)[0][0]
+    c, r = int(round(cpx[0])), int(round(cpx[1]))
+    H, W = obs["depth"].shape
+    zc = float((cv - T[:3, 3]) @ T[:3, 2])
+    zf = float(obs["depth"][r, c]) if 0 <= r < H and 0 <= c < W else float("nan")
+    end = np.asarray(path[-1], float)
+    row.update(planned=True, visible_end_px=round(float(np.linalg.norm(cpx - end)), 1),
+               slide_end_px=round(float(np.linalg.norm(cpx - np.asarray(pts[-1], float))), 1),
+               slide_end_m=round(float(np.linalg.norm(world[-1] - cv)), 4),
+               behind_m=round(zc - zf, 4) if zf > 0 else None)
+    _SLIDE.clear()
+    dec = Decision(_action("follow_edge", free, n_path, path=world), "follow_edge", "analyse", a, side, pts, where)
+    pol.phase = "follow_check"
+    pol.acted_side = side
+    obs, _, term, trunc, info = env.step(dec.action)
+    d = [min(float(np.linalg.norm(uv[v] - uv[corners[j]], axis=1).min()) for j in cand) for v in _SLIDE if len(v)]
+    h = info.get("ground_truth", {}).get("outcome", {}).get("held_corners", [-1, -1])[free]
+    row.update(pinches=len(d), first_m=round(d[0], 4) if d else None, closest_m=round(min(d), 4) if d else None,
+               last_m=round(d[-1], 4) if d else None, held_corner=bool(info["ok"] and h >= 0),
+               adjacent=bool(info["ok"] and h in cand and hc >= 0), message=info["message"])
+    if finish:
+        n, seen = 1, None
+        while not (term or trunc):      # the Env truncates at world.env.max_steps
+            dec = pol.act(obs, ctl.edges(obs, **({"labels": info["oracle_labels"]} if oracle else {})))
+            if dec.action is None:
+                break
+            if seen is None and dec.phase == "analyse" and dec.analysis is not None:
+                g = info["ground_truth"]     # the first frame analysed after the slide
+                seen = {s: STATE_NAMES[int(g[s]["state"])] for s in ("left", "right")}
+                seen["action"] = dec.name
+            obs, _, term, trunc, info = env.step(dec.action)
+            n += 1
+        row["next_frame"] = seen
+        out = env.outcome()
+        row.update(actions=n, unfolded=bool(out.get("unfolded")), coverage=out.get("coverage"))
+    return row
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--cloth", default="train")
+    ap.add_argument("--scan", default="docs/follow_edge_seeds_train.jsonl", help="follow_edge_seeds.py output")
+    ap.add_argument("--cases", default=None, help="seed:side,... instead of the scan's hidden lateral points")
+    ap.add_argument("--method", default="own")
+    ap.add_argument("--finish", action="store_true", help="go on from the slide as an attempt does")
+    ap.add_argument("--out", default=None, help="JSON lines, one per case")
+    ap.add_argument("overrides", nargs="*", help="evaluate config overrides, e.g. policy.follow.extension_px=24")
+    a = ap.parse_args(argv)
+    cfg = OmegaConf.to_container(compose("evaluate", a.overrides), resolve=True)
+    cfg["threads"] = 1
+    if a.cloth not in cfg["episode_cloths"]:
+        print(f"--cloth must be one of {sorted(cfg['episode_cloths'])}, got {a.cloth!r}", file=sys.stderr)
+        return 2
+    env = TowelEnv({"world": cfg["world"], "camera": cfg["camera"], "cloth": cfg["episode_cloths"][a.cloth]},
+                   oracle_labels=True)
+    ctl = (OracleController if a.method == "oracle" else Controller).from_config(cfg, a.method)
+    Robot._attach = _recording_attach
+    rows = []
+    f = open(a.out, "a") if a.out else None
+    for seed, side in cases_from(a.scan, a.cases, a.cloth):
+        row = probe(env, ctl, seed, side, a.finish)
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+        if f:
+            f.write(json.dumps(row) + "\n")
+            f.flush()
+    done = [r for r in rows if r.get("planned")]
+    if done:
+        med = lambda k: float(np.median([r[k] for r in done if r.get(k) is not None]))  # noqa: E731
+        print(f"{len(done)} of {len(rows)} slides planned; {sum(r['held_corner'] for r in done)} ended holding a corner "
+              f"({sum(r['adjacent'] for r in done)} adjacent to the held one); "
+              f"median closest {med('closest_m'):.3f} m, last {med('last_m'):.3f} m; hidden corner "
+              f"{med('visible_end_px'):.1f} px from the hem's visible end, {med('behind_m'):+.3f} m behind the surface"
+              + (f"; unfolded {sum(r['unfolded'] for r in done)}, actions {np.mean([r['actions'] for r in done]):.1f}"
+                 if a.finish else ""))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
