@@ -11,7 +11,9 @@ hem's end (px) and how far it lay behind the frame's depth at its pixel (m, + = 
 visible surface, i.e. occluded). With --finish, the policy then goes on from the slide as in an
 attempt (spread, Unfold, check, ...) and the attempt's outcome is scored too.
 
-Scoring only: the mesh never steers. Cases come from scripts/follow_edge_seeds.py's scan.
+Scoring only: the mesh never steers. Cases come from scripts/follow_edge_seeds.py's scan; with
+--state forward_visible the slide is made on visible forward folds instead, as after the corner
+classifier misread one as hidden (b's commonest confusion).
 
   python scripts/follow_edge_probe.py --scan docs/follow_edge_seeds_train.jsonl models=release
   python scripts/follow_edge_probe.py --cases 300046:left,300152:left policy.follow.extension_px=24
@@ -47,7 +49,8 @@ def _recording_attach(self, arm, verts):
     return _attach(self, arm, verts)
 
 
-def cases_from(scan: str | None, given: str | None, cloth: str) -> list[tuple[int, str]]:
+def cases_from(scan: str | None, given: str | None, cloth: str, state: str = STATE_NAMES[FORWARD_HIDDEN],
+               limit: int | None = None) -> list[tuple[int, str]]:
     if given:
         out = []
         for c in given.split(","):
@@ -56,9 +59,12 @@ def cases_from(scan: str | None, given: str | None, cloth: str) -> list[tuple[in
                 raise SystemExit(f"--cases: side must be left or right, got {side!r} in {c!r}")
             out.append((int(s), side))
         return out
+    if state not in STATE_NAMES:
+        raise SystemExit(f"--state must be one of {list(STATE_NAMES)}, got {state!r}")
     rows = read_jsonl(scan)
-    return [(r["seed"], side) for r in rows if r.get("cloth") == cloth
-            for side in ("left", "right") if r[side] == STATE_NAMES[FORWARD_HIDDEN]]
+    out = [(r["seed"], side) for r in rows if r.get("cloth") == cloth
+           for side in ("left", "right") if r[side] == state]
+    return out[:limit] if limit else out
 
 
 def probe(env, ctl, seed: int, side: str, finish: bool) -> dict:
@@ -129,6 +135,9 @@ def main(argv=None) -> int:
     ap.add_argument("--cloth", default="train")
     ap.add_argument("--scan", default="docs/follow_edge_seeds_train.jsonl", help="follow_edge_seeds.py output")
     ap.add_argument("--cases", default=None, help="seed:side,... instead of the scan's hidden lateral points")
+    ap.add_argument("--state", default=STATE_NAMES[FORWARD_HIDDEN],
+                    help="the scan's lateral points in this true state (forward_visible: a hidden misreading)")
+    ap.add_argument("--limit", type=int, default=None, help="at most this many cases")
     ap.add_argument("--method", default="own")
     ap.add_argument("--finish", action="store_true", help="go on from the slide as an attempt does")
     ap.add_argument("--out", default=None, help="JSON lines, one per case")
@@ -145,7 +154,7 @@ def main(argv=None) -> int:
     Robot._attach = _recording_attach
     rows = []
     f = open(a.out, "a") if a.out else None
-    for seed, side in cases_from(a.scan, a.cases, a.cloth):
+    for seed, side in cases_from(a.scan, a.cases, a.cloth, a.state, a.limit):
         row = probe(env, ctl, seed, side, a.finish)
         rows.append(row)
         print(json.dumps(row), flush=True)

@@ -1041,3 +1041,24 @@ def test_after_a_follow_edge_the_policy_spreads_or_releases_to_look_again(world,
     assert (pol.act(held, edges).name, pol.phase) == ("move", "unfold")     # ... which spreads
     with pytest.raises(ValueError, match="policy.follow.then must be spread or look"):
         FoldingPolicy(dict(pc, follow=dict(pc["follow"], then="peek")), gamma)
+
+
+def test_a_point_off_the_cloth_takes_the_depth_around_the_nearest_cloth_pixel(eval_cfg):
+    """to_world off the silhouette (a Follow-Edge's extension past the hem's end): the depth comes
+    from the window around the nearest cloth pixel, not from that pixel alone, which may be one
+    the silhouette's closing filled in (background depth, metres behind the towel)."""
+    pc = eval_cfg["policy"]
+    depth = np.zeros((60, 80), np.float32)
+    depth[10:50, 10:70] = 0.86
+    depth[10, 40] = 4.2                     # a filled-in hole on the cloth's top row
+    mask = depth > 0
+    obs = {"depth": depth, "intrinsics": np.array([[365.5, 0, 40], [0, 365.5, 30], [0, 0, 1]], np.float32),
+           "extrinsics": np.eye(4, dtype=np.float32)}
+    pol = FoldingPolicy(pc, eval_cfg["world"]["labels"]["gamma"])
+    push = float(pc["grasp"]["push_in"])
+    row = 10 - int(pc["grasp"]["depth_window_px"]) - 3     # above the cloth: an empty window
+    assert row > 0
+    p = pol.to_world((40, row), obs, mask)
+    assert p[2] == pytest.approx(0.86 + push, abs=2e-3)
+    # on the cloth the window rule is unchanged
+    assert pol.to_world((40, 30), obs, mask)[2] == pytest.approx(0.86 + push, abs=1e-3)

@@ -69,13 +69,14 @@ grasp:
 follow:
   extension_px: 12       # Follow-Edge continues this far past the end of the visible hem
   direction_points: 6    # ... in the direction of the hem's last this many path points
-  then: look             # after the slide: look (seed 003's "reveal the corner, grasp it": release, look
-                         # again and act on the new frame; one look per run of hidden readings, a second
-                         # slide in a row spreads) or spread (the slide's end is taken as the corner: go
-                         # on to the Unfold). Chosen on the training towel only (scripts/follow_edge_probe.py
-                         # --finish, the 17 hidden lateral points of 101 scanned resets,
-                         # docs/follow_edge_probe_train.txt): the slide held an adjacent corner 0 of 17
-                         # times; both unfold 17 of 17, look in 9.8 actions per attempt, spread in 13.6
+  then: spread           # after the slide: spread (go on to the Unfold with what the slide holds) or look
+                         # (seed 003's "reveal the corner, grasp it": release, look again and act on the
+                         # new frame; one look per run of hidden readings, a second slide in a row
+                         # spreads). Not look: on the training towel's true hidden corners
+                         # (scripts/follow_edge_probe.py --finish, 17 of 101 scanned resets) both unfold
+                         # 17/17 and look takes fewer actions (9.8 against 13.6), but slides made on
+                         # visible folds read as hidden can end on the corner, and look lets go of it;
+                         # on b look unfolded 85/100 against 94 (docs/follow_edge_probe_train.txt)
   min_p: 0.55            # (pattern: learned) a forward-hidden reading with P(forward_hidden) below this
                          # whose runner-up is folded backward is read as backward (Rotate; null = off).
                          # On the training towel's validation configurations (own edges) the net reads

@@ -241,12 +241,16 @@ class FoldingPolicy:
         w = int(g["depth_window_px"])
         r0, r1, c0, c1 = max(r - w, 0), min(r + w + 1, H), max(c - w, 0), min(c + w + 1, W)
         win, m = depth[r0:r1, c0:c1], mask[r0:r1, c0:c1] & (depth[r0:r1, c0:c1] > 0)
-        if m.any():
-            z = float(np.percentile(win[m], pct))
-        else:  # nearest cloth pixel
+        if not m.any():
+            # off the cloth: the same rule around the nearest cloth pixel. That pixel alone may be
+            # one the silhouette's closing filled in (background depth, metres behind the cloth):
+            # a Follow-Edge's extension past the hem's end then aimed 3 m behind the towel
             rr, cc = np.nonzero(mask & (depth > 0))
             k = int(np.argmin((rr - r) ** 2 + (cc - c) ** 2))
-            z = float(depth[rr[k], cc[k]])
+            rn, cn = int(rr[k]), int(cc[k])
+            r0, r1, c0, c1 = max(rn - w, 0), min(rn + w + 1, H), max(cn - w, 0), min(cn + w + 1, W)
+            win, m = depth[r0:r1, c0:c1], mask[r0:r1, c0:c1] & (depth[r0:r1, c0:c1] > 0)
+        z = float(np.percentile(win[m], pct))
         p = backproject(np.array([[c, r]], float), np.array([z]), K, T)[0]
         ray = p - T[:3, 3]
         return p + ray / np.linalg.norm(ray) * float(g["push_in"])
