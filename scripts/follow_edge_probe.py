@@ -17,11 +17,13 @@ classifier misread one as hidden (b's commonest confusion).
 
   python scripts/follow_edge_probe.py --scan docs/follow_edge_seeds_train.jsonl models=release
   python scripts/follow_edge_probe.py --cases 300046:left,300152:left policy.follow.extension_px=24
+  python scripts/follow_edge_probe.py --cases 300046:left,300152:left,300167:left,300193:right --png docs/follow_edge_probe_train.png
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 import unfolding  # noqa: F401  (import-order guard: edgenet before mujoco)
@@ -37,6 +39,7 @@ from clothsim.states import FORWARD_HIDDEN, STATE_NAMES
 from edgenet.pipeline import z_ee_from
 from unfolding.controller import Controller, OracleController
 from unfolding.corners import analyse
+from unfolding.episodes import draw
 from unfolding.policy import Decision, _action
 
 _SLIDE: list = []
@@ -67,7 +70,18 @@ def cases_from(scan: str | None, given: str | None, cloth: str, state: str = STA
     return out[:limit] if limit else out
 
 
-def probe(env, ctl, seed: int, side: str, finish: bool) -> dict:
+def picture(obs, dec, edges, cpx, cfg: dict, row: dict) -> np.ndarray:
+    """The frame with the planned slide (magenta) and the hidden corner (cyan ring)."""
+    import cv2
+
+    img = draw(obs, dec, edges, gamma=float(cfg["world"]["labels"]["gamma"]), threshold=float(cfg["threshold"]),
+               size=240, marks=[(cpx, (0, 255, 255))])
+    cv2.putText(img, f"{row['seed']} {row['side']}", (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 0), 1)
+    return img
+
+
+def probe(env, ctl, seed: int, side: str, finish: bool, pictures: list | None = None, cfg: dict | None = None) -> dict:
+    """One case's row; with a list `pictures` (and the evaluate config cfg) its picture is appended."""
     oracle = ctl.method == "oracle"
     obs, info = env.reset(seed=seed)
     ctl.reset()
@@ -104,6 +118,8 @@ def probe(env, ctl, seed: int, side: str, finish: bool) -> dict:
                behind_m=round(zc - zf, 4) if zf > 0 else None)
     _SLIDE.clear()
     dec = Decision(_action("follow_edge", free, n_path, path=world), "follow_edge", "analyse", a, side, pts, where)
+    if pictures is not None:
+        pictures.append(picture(obs, dec, edges, cpx, cfg, row))
     pol.phase = "follow_check"
     pol.acted_side = side
     obs, _, term, trunc, info = env.step(dec.action)
@@ -141,6 +157,7 @@ def main(argv=None) -> int:
     ap.add_argument("--method", default="own")
     ap.add_argument("--finish", action="store_true", help="go on from the slide as an attempt does")
     ap.add_argument("--out", default=None, help="JSON lines, one per case")
+    ap.add_argument("--png", default=None, help="a contact sheet of the planned slides and the hidden corners")
     ap.add_argument("overrides", nargs="*", help="evaluate config overrides, e.g. policy.follow.extension_px=24")
     a = ap.parse_args(argv)
     cfg = OmegaConf.to_container(compose("evaluate", a.overrides), resolve=True)
@@ -152,15 +169,24 @@ def main(argv=None) -> int:
                    oracle_labels=True)
     ctl = (OracleController if a.method == "oracle" else Controller).from_config(cfg, a.method)
     Robot._attach = _recording_attach
-    rows = []
+    rows, pictures = [], ([] if a.png else None)
     f = open(a.out, "a") if a.out else None
     for seed, side in cases_from(a.scan, a.cases, a.cloth, a.state, a.limit):
-        row = probe(env, ctl, seed, side, a.finish)
+        row = probe(env, ctl, seed, side, a.finish, pictures, cfg)
         rows.append(row)
         print(json.dumps(row), flush=True)
         if f:
             f.write(json.dumps(row) + "\n")
             f.flush()
+    if pictures:
+        import cv2
+
+        cols = min(4, len(pictures))
+        pictures += [np.zeros_like(pictures[0])] * (-len(pictures) % cols)
+        sheet = np.vstack([np.hstack(pictures[i:i + cols]) for i in range(0, len(pictures), cols)])
+        tmp = a.png + ".tmp.png"
+        cv2.imwrite(tmp, cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
+        os.replace(tmp, a.png)
     done = [r for r in rows if r.get("planned")]
     if done:
         med = lambda k: float(np.median([r[k] for r in done if r.get(k) is not None]))  # noqa: E731

@@ -1043,17 +1043,20 @@ def test_after_a_follow_edge_the_policy_spreads_or_releases_to_look_again(world,
         FoldingPolicy(dict(pc, follow=dict(pc["follow"], then="peek")), gamma)
 
 
-def test_a_point_off_the_cloth_takes_the_depth_around_the_nearest_cloth_pixel(eval_cfg):
-    """to_world off the silhouette (a Follow-Edge's extension past the hem's end): the depth comes
-    from the window around the nearest cloth pixel, not from that pixel alone, which may be one
-    the silhouette's closing filled in (background depth, metres behind the towel)."""
+def test_a_point_off_the_cloth_takes_the_nearest_cloth_pixel_in_the_depth_band(eval_cfg):
+    """to_world off the silhouette (a Follow-Edge's extension past the hem's end): the depth of
+    the nearest cloth pixel within Z_EE +- gamma, never of one the silhouette's closing filled in
+    (background depth, metres behind the towel)."""
     pc = eval_cfg["policy"]
     depth = np.zeros((60, 80), np.float32)
     depth[10:50, 10:70] = 0.86
     depth[10, 40] = 4.2                     # a filled-in hole on the cloth's top row
     mask = depth > 0
+    poses = np.zeros((2, 7), np.float32)
+    poses[:, 3] = 1
+    poses[0, :3] = [0.0, -0.05, 0.86]       # the presenting hand: Z_EE = 0.86 m
     obs = {"depth": depth, "intrinsics": np.array([[365.5, 0, 40], [0, 365.5, 30], [0, 0, 1]], np.float32),
-           "extrinsics": np.eye(4, dtype=np.float32)}
+           "extrinsics": np.eye(4, dtype=np.float32), "gripper_poses": poses}
     pol = FoldingPolicy(pc, eval_cfg["world"]["labels"]["gamma"])
     push = float(pc["grasp"]["push_in"])
     row = 10 - int(pc["grasp"]["depth_window_px"]) - 3     # above the cloth: an empty window

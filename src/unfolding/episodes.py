@@ -34,9 +34,10 @@ def step_record(decision, info) -> dict:
     return rec
 
 
-def draw(obs, decision, edges, *, gamma: float, threshold: float, size: int = 200) -> np.ndarray:
+def draw(obs, decision, edges, *, gamma: float, threshold: float, size: int = 200, marks=()) -> np.ndarray:
     """A small RGB picture of the frame: depth band Z_EE +- gamma, edges (physical when
-    P > threshold), lateral states and the action."""
+    P > threshold), lateral states and the action; marks: ((col, row), (r, g, b)) extra pixels
+    to ring (e.g. where ground truth puts a hidden corner, in scoring scripts)."""
     import cv2
 
     d = obs["depth"]
@@ -60,6 +61,8 @@ def draw(obs, decision, edges, *, gamma: float, threshold: float, size: int = 20
         cv2.drawMarker(img, tuple(int(v) for v in p), (255, 0, 255), cv2.MARKER_CROSS, 10, 2)
     if len(decision.pixels) > 1:
         cv2.polylines(img, [np.asarray(decision.pixels, np.int32).reshape(-1, 1, 2)], False, (255, 0, 255), 1)
+    for p, color in marks:
+        cv2.circle(img, tuple(int(round(v)) for v in p), 5, tuple(int(c) for c in color), 2)
     ys, xs = np.nonzero(band)
     if len(ys):
         cy, cx = int(np.median(ys)), int(np.median(xs))

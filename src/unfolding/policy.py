@@ -241,16 +241,18 @@ class FoldingPolicy:
         w = int(g["depth_window_px"])
         r0, r1, c0, c1 = max(r - w, 0), min(r + w + 1, H), max(c - w, 0), min(c + w + 1, W)
         win, m = depth[r0:r1, c0:c1], mask[r0:r1, c0:c1] & (depth[r0:r1, c0:c1] > 0)
-        if not m.any():
-            # off the cloth: the same rule around the nearest cloth pixel. That pixel alone may be
-            # one the silhouette's closing filled in (background depth, metres behind the cloth):
-            # a Follow-Edge's extension past the hem's end then aimed 3 m behind the towel
-            rr, cc = np.nonzero(mask & (depth > 0))
+        if m.any():
+            z = float(np.percentile(win[m], pct))
+        else:
+            # off the cloth: the nearest cloth pixel's depth, among those in the depth band
+            # Z_EE +- gamma. The silhouette's closing fills in pixels of background depth, metres
+            # behind the cloth: one of them aimed a Follow-Edge's extension 3.6 m behind the towel
+            z_ee = z_ee_from(obs["extrinsics"], obs["gripper_poses"][self.holder])
+            cloth = mask & (depth > 0)
+            band = cloth & (np.abs(depth - z_ee) <= self.gamma)
+            rr, cc = np.nonzero(band if band.any() else cloth)
             k = int(np.argmin((rr - r) ** 2 + (cc - c) ** 2))
-            rn, cn = int(rr[k]), int(cc[k])
-            r0, r1, c0, c1 = max(rn - w, 0), min(rn + w + 1, H), max(cn - w, 0), min(cn + w + 1, W)
-            win, m = depth[r0:r1, c0:c1], mask[r0:r1, c0:c1] & (depth[r0:r1, c0:c1] > 0)
-        z = float(np.percentile(win[m], pct))
+            z = float(depth[rr[k], cc[k]])
         p = backproject(np.array([[c, r]], float), np.array([z]), K, T)[0]
         ray = p - T[:3, 3]
         return p + ray / np.linalg.norm(ray) * float(g["push_in"])
