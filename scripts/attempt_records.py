@@ -37,3 +37,24 @@ def records(paths, cloths=None, fingerprint=None) -> list:
     for n in notes:
         print(f"note: {n}", file=sys.stderr)
     return [r for r in res if not cloths or r.get("cloth") in cloths]
+
+
+def episode_setup(cloth: str, method: str, overrides) -> tuple | None:
+    """(cfg, env, controller) for scripts that run attempts themselves (grasp_miss.py,
+    follow_edge_probe.py): the evaluate config with overrides, one thread, an Env of `cloth` with
+    oracle labels, and the controller of `method`; None (the error said on stderr) for an
+    unknown cloth."""
+    from omegaconf import OmegaConf
+
+    from clothsim.configs import compose
+    from clothsim.env import TowelEnv
+    from unfolding.controller import Controller, OracleController
+
+    cfg = OmegaConf.to_container(compose("evaluate", overrides), resolve=True)
+    cfg["threads"] = 1
+    if cloth not in cfg["episode_cloths"]:
+        print(f"--cloth must be one of {sorted(cfg['episode_cloths'])}, got {cloth!r}", file=sys.stderr)
+        return None
+    env = TowelEnv({"world": cfg["world"], "camera": cfg["camera"], "cloth": cfg["episode_cloths"][cloth]},
+                   oracle_labels=True)
+    return cfg, env, (OracleController if method == "oracle" else Controller).from_config(cfg, method)

@@ -24,20 +24,16 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 
 import unfolding  # noqa: F401  (import-order guard: edgenet before mujoco)
 import numpy as np
-from omegaconf import OmegaConf
 
+from attempt_records import episode_setup
 from clothsim.camera import project
-from clothsim.configs import compose
 from clothsim.dataset import read_jsonl
-from clothsim.env import TowelEnv
 from clothsim.robot import Robot
 from clothsim.states import FORWARD_HIDDEN, STATE_NAMES
 from edgenet.pipeline import z_ee_from
-from unfolding.controller import Controller, OracleController
 from unfolding.corners import analyse
 from unfolding.episodes import draw
 from unfolding.policy import Decision, _action
@@ -160,18 +156,15 @@ def main(argv=None) -> int:
     ap.add_argument("--png", default=None, help="a contact sheet of the planned slides and the hidden corners")
     ap.add_argument("overrides", nargs="*", help="evaluate config overrides, e.g. policy.follow.extension_px=24")
     a = ap.parse_args(argv)
-    cfg = OmegaConf.to_container(compose("evaluate", a.overrides), resolve=True)
-    cfg["threads"] = 1
-    if a.cloth not in cfg["episode_cloths"]:
-        print(f"--cloth must be one of {sorted(cfg['episode_cloths'])}, got {a.cloth!r}", file=sys.stderr)
+    cases = cases_from(a.scan, a.cases, a.cloth, a.state, a.limit)     # bad --cases fail before the Env starts
+    setup = episode_setup(a.cloth, a.method, a.overrides)
+    if setup is None:
         return 2
-    env = TowelEnv({"world": cfg["world"], "camera": cfg["camera"], "cloth": cfg["episode_cloths"][a.cloth]},
-                   oracle_labels=True)
-    ctl = (OracleController if a.method == "oracle" else Controller).from_config(cfg, a.method)
+    cfg, env, ctl = setup
     Robot._attach = _recording_attach
     rows, pictures = [], ([] if a.png else None)
     f = open(a.out, "a") if a.out else None
-    for seed, side in cases_from(a.scan, a.cases, a.cloth, a.state, a.limit):
+    for seed, side in cases:
         row = probe(env, ctl, seed, side, a.finish, pictures, cfg)
         rows.append(row)
         print(json.dumps(row), flush=True)

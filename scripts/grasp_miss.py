@@ -24,19 +24,15 @@ from __future__ import annotations
 
 import argparse
 import csv
-import sys
 
 import unfolding  # noqa: F401  (import-order guard: edgenet before mujoco)
 import numpy as np
-from omegaconf import OmegaConf
 
-from attempt_records import seeds
+from attempt_records import episode_setup, seeds
 from clothsim.camera import project
-from clothsim.configs import compose
-from clothsim.env import TowelEnv
 from clothsim.states import STATE_NAMES
 from clothsim.robot import Robot
-from unfolding.controller import Controller, OracleController, check_observation
+from unfolding.controller import check_observation
 
 _AT_PICK: dict = {}
 _pick = Robot._pick_vertices
@@ -166,14 +162,10 @@ def main(argv=None) -> int:
     ap.add_argument("--follow-edge", action="store_true", help="also score each Follow-Edge's slide")
     ap.add_argument("overrides", nargs="*", help="evaluate config overrides, e.g. policy.grasp.push_in=0.0")
     a = ap.parse_args(argv)
-    cfg = OmegaConf.to_container(compose("evaluate", a.overrides), resolve=True)
-    cfg["threads"] = 1
-    if a.cloth not in cfg["episode_cloths"]:
-        print(f"--cloth must be one of {sorted(cfg['episode_cloths'])}, got {a.cloth!r}", file=sys.stderr)
+    setup = episode_setup(a.cloth, a.method, a.overrides)
+    if setup is None:
         return 2
-    env = TowelEnv({"world": cfg["world"], "camera": cfg["camera"], "cloth": cfg["episode_cloths"][a.cloth]},
-                   oracle_labels=True)
-    ctl = (OracleController if a.method == "oracle" else Controller).from_config(cfg, a.method)
+    cfg, env, ctl = setup
     Robot._pick_vertices = _recording_pick
     Robot._attach = _recording_attach
     follows = [] if a.follow_edge else None

@@ -1065,3 +1065,24 @@ def test_a_point_off_the_cloth_takes_the_nearest_cloth_pixel_in_the_depth_band(e
     assert p[2] == pytest.approx(0.86 + push, abs=2e-3)
     # on the cloth the window rule is unchanged
     assert pol.to_world((40, 30), obs, mask)[2] == pytest.approx(0.86 + push, abs=1e-3)
+
+
+@pytest.mark.slow
+def test_follow_edge_probe_finds_the_hidden_corner_behind_the_front_layer(tmp_path):
+    """scripts/follow_edge_probe.py on a training-towel reset whose left lateral point is a forward
+    fold with the corner hidden (docs/follow_edge_probe_train.txt): the slide is planned, the
+    corner lies well behind the visible surface, and the row lands in --out and the --png sheet."""
+    import subprocess
+    import sys
+
+    out, png = tmp_path / "probe.jsonl", tmp_path / "probe.png"
+    r = subprocess.run([sys.executable, "scripts/follow_edge_probe.py", "--cases", "300046:left", "--out", str(out),
+                        "--png", str(png), "models=release"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    row = json.loads(out.read_text().splitlines()[0])
+    assert row["true"] == "forward_hidden" and row["planned"] and row["pinches"] > 0
+    assert row["behind_m"] > 0.1 and not row["adjacent"], row
+    assert "1 of 1 slides planned" in r.stdout and png.stat().st_size > 0
+    bad = subprocess.run([sys.executable, "scripts/follow_edge_probe.py", "--cases", "300046:top"],
+                         capture_output=True, text=True)
+    assert bad.returncode != 0 and "side must be left or right" in bad.stderr
