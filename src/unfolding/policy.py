@@ -8,6 +8,7 @@ initial position holds a corner in it), arm 1 is the free hand.
               folded forward, corner visible: Grasp the corner
               folded forward, corner hidden: Follow-Edge along the physical edge (the slide ends
                                              at the corner and keeps it pinched) -> spread
+                                             (follow.then: look: release, and analyse a new frame)
               folded backward: Rotate the presenting hand by rotate_deg
               unknown: Shake
   spread   -> Move the free hand level with the presenting one, across the camera's view, then
