@@ -6,9 +6,9 @@ For each case the Env is reset to the seed, the free hand slides along the plann
 mesh scores the slide: the material distance (m) from each pinch to the nearest free corner
 adjacent to the held one (first, closest, last pinch) and whether the hand holds a corner after
 it (world.success.corner_tol from the patch's centre; `adjacent`: one adjacent to the held
-corner, which an Unfold needs). It also says where the hidden corner was in the frame: its image distance from the visible
-hem's end (px) and how far it lay behind the frame's depth at its pixel (m, + = behind the
-visible surface, i.e. occluded). With --finish, the policy then goes on from the slide as in an
+corner, which an Unfold needs). It also says where the hidden corner was in the frame: its image
+distance from the visible hem's end (px) and how far it lay behind the frame's depth at its pixel
+(m, + = behind the visible surface, i.e. occluded). With --finish, the policy then goes on from the slide as in an
 attempt (spread, Unfold, check, ...) and the attempt's outcome is scored too.
 
 Scoring only: the mesh never steers. Cases come from scripts/follow_edge_seeds.py's scan; with
@@ -50,6 +50,7 @@ def _recording_attach(self, arm, verts):
 
 def cases_from(scan: str | None, given: str | None, cloth: str, state: str = STATE_NAMES[FORWARD_HIDDEN],
                limit: int | None = None) -> list[tuple[int, str]]:
+    """[(seed, side)]: --cases as given, else the scan's lateral points in the true `state`."""
     if given:
         out = []
         for c in given.split(","):
