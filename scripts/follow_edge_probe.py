@@ -9,7 +9,9 @@ it (world.success.corner_tol from the patch's centre; `adjacent`: one adjacent t
 corner, which an Unfold needs). It also says where the hidden corner was in the frame: its image
 distance from the visible hem's end (px) and how far it lay behind the frame's depth at its pixel
 (m, + = behind the visible surface, i.e. occluded). With --finish, the policy then goes on from the slide as in an
-attempt (spread, Unfold, check, ...) and the attempt's outcome is scored too.
+attempt (spread, Unfold, check, ...) and the attempt's outcome is scored too. `natural` marks
+the cases where the selector, reading the states right, would slide on that side itself (the
+scan's flag); the others are forced.
 
 Scoring only: the mesh never steers. Cases come from scripts/follow_edge_seeds.py's scan; with
 --state forward_visible the slide is made on visible forward folds instead, as after the corner
@@ -165,8 +167,12 @@ def main(argv=None) -> int:
     Robot._attach = _recording_attach
     rows, pictures = [], ([] if a.png else None)
     f = open(a.out, "a") if a.out else None
+    # natural: the selector, reading the states right, would Follow-Edge on this frame (the scan's flag)
+    natural = {r["seed"]: r.get("follow_edge") for r in read_jsonl(a.scan) if r.get("cloth") == a.cloth} \
+        if a.scan and os.path.exists(a.scan) else {}
     for seed, side in cases:
         row = probe(env, ctl, seed, side, a.finish, pictures, cfg)
+        row["natural"] = bool(natural.get(seed)) and row["true"] == STATE_NAMES[FORWARD_HIDDEN]
         rows.append(row)
         print(json.dumps(row), flush=True)
         if f:
@@ -182,6 +188,10 @@ def main(argv=None) -> int:
         cv2.imwrite(tmp, cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
         os.replace(tmp, a.png)
     done = [r for r in rows if r.get("planned")]
+    nat = [r for r in done if r.get("natural")]
+    if nat and a.finish:
+        print(f"natural cases: {len(nat)}, unfolded {sum(r['unfolded'] for r in nat)}, "
+              f"actions {sum(r['actions'] for r in nat)} in all")
     if done:
         med = lambda k: float(np.median([r[k] for r in done if r.get(k) is not None]))  # noqa: E731
         print(f"{len(done)} of {len(rows)} slides planned; {sum(r['held_corner'] for r in done)} ended holding a corner "

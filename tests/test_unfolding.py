@@ -1081,7 +1081,7 @@ def test_follow_edge_probe_finds_the_hidden_corner_behind_the_front_layer(tmp_pa
     assert r.returncode == 0, r.stderr
     row = json.loads(out.read_text().splitlines()[0])
     assert row["true"] == "forward_hidden" and row["planned"] and row["pinches"] > 0
-    assert row["behind_m"] > 0.1 and not row["adjacent"], row
+    assert row["behind_m"] > 0.1 and not row["adjacent"] and row["natural"], row
     assert "1 of 1 slides planned" in r.stdout and png.stat().st_size > 0
     bad = subprocess.run([sys.executable, "scripts/follow_edge_probe.py", "--cases", "300046:top"],
                          capture_output=True, text=True)
