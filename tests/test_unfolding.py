@@ -1043,6 +1043,51 @@ def test_after_a_follow_edge_the_policy_spreads_or_releases_to_look_again(world,
         FoldingPolicy(dict(pc, follow=dict(pc["follow"], then="peek")), gamma)
 
 
+def test_a_hidden_reading_beside_a_backward_one_rotates_first_with_rotate_backward(world, eval_cfg):
+    """policy.follow.rotate_backward: a Follow-Edge whose followed edge has at least that share of
+    its points on the outline, with the other lateral point read folded backward, waits for the
+    Rotates (max_rotations); null never rotates first, a share above the path's never either."""
+    from unfolding.policy import outline_share
+
+    hidden, backward = np.array([0, 0, 0, 1, 0], np.float32), np.array([0, 1, 0, 0, 0], np.float32)
+
+    class States:
+        def __init__(self, side=None):
+            self.side = side
+
+        def probabilities(self, depth, z, rows, cols, prob, a):
+            return {s: hidden if self.side in (None, s) else backward for s in ("left", "right")}
+
+    w, cfg = world
+    pos, _ = _fold(_diamond(w), w.scene, 1, 0.12, 0.02)
+    obs, edges, _, _ = _frame(w, cfg, pos)
+    gamma = cfg["world"]["labels"]["gamma"]
+    base = dict(eval_cfg["policy"], pattern="learned", locator=dict(eval_cfg["policy"]["locator"], states=[]))
+    assert base["follow"]["rotate_backward"] is None
+    with_rb = lambda v: dict(base, follow=dict(base["follow"], rotate_backward=v))
+    d = FoldingPolicy(base, gamma, state_model=States()).act(obs, edges)
+    assert d.name == "follow_edge", d.note
+    side = d.side
+    other = "right" if side == "left" else "left"
+    share = outline_share(d.analysis[side].path, d.analysis["geometry"]["contour_mask"])
+    assert f"{share:.2f} of the followed edge on the outline" in d.note
+    d = FoldingPolicy(base, gamma, state_model=States(side)).act(obs, edges)
+    assert (d.name, d.side) == ("follow_edge", side), d.note          # null: the paper's order
+    pol = FoldingPolicy(with_rb(0.0), gamma, state_model=States(side))
+    for _ in range(int(base["max_rotations"])):
+        d = pol.act(obs, edges)
+        assert (d.name, d.side) == ("rotate", other) and "Rotate first" in d.note, d.note
+    assert pol.act(obs, edges).name == "follow_edge"                   # no Rotates left: slide
+    if share < 1.0:
+        d = FoldingPolicy(with_rb(min(share + 0.01, 1.0)), gamma, state_model=States(side)).act(obs, edges)
+        assert d.name == "follow_edge", d.note
+    d = FoldingPolicy(with_rb(0.0), gamma, state_model=States()).act(obs, edges)
+    assert d.name == "follow_edge"                                     # the other side is not backward
+    for bad in (1.5, -0.1, "all"):
+        with pytest.raises(ValueError, match="policy.follow.rotate_backward must be null or a share"):
+            FoldingPolicy(with_rb(bad), gamma)
+
+
 def test_a_point_off_the_cloth_takes_the_nearest_cloth_pixel_in_the_depth_band(eval_cfg):
     """to_world off the silhouette (a Follow-Edge's extension past the hem's end): the depth of
     the nearest cloth pixel within Z_EE +- gamma, never of one the silhouette's closing filled in

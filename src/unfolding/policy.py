@@ -186,6 +186,14 @@ def keep_pulling(area: float, last_area: float | None, pulls: int, cfg: dict) ->
     return last_area is None or area >= last_area * (1 + float(cfg["min_gain"]))
 
 
+def outline_share(path, contour_mask: np.ndarray) -> float:
+    """Share of a followed path's (col, row) points that lie on the silhouette's outline band."""
+    p = np.asarray(path, float).round().astype(int)
+    H, W = contour_mask.shape
+    c, r = np.clip(p[:, 0], 0, W - 1), np.clip(p[:, 1], 0, H - 1)
+    return float(contour_mask[r, c].mean()) if len(p) else 0.0
+
+
 def resample(points: np.ndarray, n: int) -> np.ndarray:
     """n points evenly spaced by arc length along a polyline."""
     p = np.asarray(points, float)
@@ -205,6 +213,9 @@ class FoldingPolicy:
     def __init__(self, cfg: dict, gamma: float, state_model=None, locator=None):
         self.cfg, self.gamma = cfg, float(gamma)
         check_taper(cfg["verify"].get("taper"))
+        rb = cfg["follow"].get("rotate_backward")
+        if rb is not None and not (isinstance(rb, (int, float)) and 0.0 <= float(rb) <= 1.0):
+            raise ValueError(f"policy.follow.rotate_backward must be null or a share in [0, 1], got {rb!r}")
         if cfg["follow"].get("then", "spread") not in ("spread", "look"):
             raise ValueError(f"policy.follow.then must be spread or look, got {cfg['follow']['then']!r}")
         span_symmetry(1.0, 1.0, cfg["verify"].get("span_ref_m"))     # a bad span_ref_m fails here, not at the first Unfold
@@ -380,6 +391,11 @@ class FoldingPolicy:
             self.misses = 0
             return self._shake(obs, n_path, "analyse", a, best, f"{g['max_misses']} grasps in a row found no cloth")
         inward = int(g["inward_px"]) * (1 + self.misses)   # each miss aims further into the cloth
+        rot = self._rotate_first(best, cand[1], a)
+        if rot:
+            self.rotations += 1
+            return Decision(_action("rotate", H, n_path, angle=np.radians(float(self.cfg["rotate_deg"]))),
+                            "rotate", "analyse", a, cand[1].side, [cand[1].pixel], best.reason + "; " + rot)
         if best.state in ACTIONABLE:
             self.acted_side = best.side
             self.shakes = 0
@@ -394,14 +410,31 @@ class FoldingPolicy:
         if best.state == FORWARD_HIDDEN:
             pts, world = self.follow_path(best.path, obs, mask, inward, n_path)
             self.phase = "follow_check"
+            share = outline_share(best.path, a["geometry"]["contour_mask"]) if "geometry" in a else float("nan")
             return Decision(_action("follow_edge", F, n_path, path=world), "follow_edge", "analyse", a, best.side,
-                            pts, best.reason)
+                            pts, best.reason + f"; {share:.2f} of the followed edge on the outline")
         if best.state == BACKWARD and self.rotations < int(self.cfg["max_rotations"]):
             self.rotations += 1
             return Decision(_action("rotate", H, n_path, angle=np.radians(float(self.cfg["rotate_deg"]))),
                             "rotate", "analyse", a, best.side, [best.pixel], best.reason)
         self.rotations = 0
         return self._shake(obs, n_path, "analyse", a, best, best.reason or "no pattern")
+
+    def _rotate_first(self, best, other, a: dict) -> str:
+        """(follow.rotate_backward) why a Rotate comes before the Follow-Edge that `best` would
+        make, or "": the other lateral point reads folded backward, Rotates remain, and at least
+        rotate_backward of the followed path runs on the silhouette's outline. On the training
+        towel the hem a hidden reading follows there leads down the outline, away from the corner
+        behind the front layer, and the turned face shows the fold from the front."""
+        lim = self.cfg["follow"].get("rotate_backward")
+        if lim is None or best.state != FORWARD_HIDDEN or not best.path or other.state != BACKWARD \
+                or self.rotations >= int(self.cfg["max_rotations"]) or "geometry" not in a:
+            return ""
+        share = outline_share(best.path, a["geometry"]["contour_mask"])
+        if share < float(lim):
+            return ""
+        return (f"{share:.2f} of the followed edge on the outline >= follow.rotate_backward, the "
+                f"{other.side} point folded backward: Rotate first")
 
     def follow_path(self, path, obs, mask, inward: int, n_path: int) -> tuple[list, np.ndarray]:
         """(image points, world waypoints) of a Follow-Edge along the followed hem `path` (col,
