@@ -100,6 +100,16 @@ def test_other_config_in_same_directory_is_refused(tiny_cfg, tmp_path, caplog):
         assert G.complete_dataset(tmp_path / "o", tiny_cfg("data.configurations=1", "world.cloth_mesh=grid"),
                                   strict=False)
     assert "differs in: world.cloth_mesh" in caplog.text
+    # keys only episodes use (Follow-Edge's slide) make no other dataset, and a manifest written
+    # before they existed (it records slide_step, not slide) still matches
+    assert G.complete_dataset(tmp_path / "o", tiny_cfg("data.configurations=1", "world.robot.slide=hem",
+                                                       "world.robot.slide_step=0.05"))
+    m = tmp_path / "o" / "manifest.json"
+    old = json.loads(m.read_text())
+    assert "slide" not in old["config"]["world"]["robot"]
+    old["config"]["world"]["robot"]["slide_step"] = 0.02
+    m.write_text(json.dumps(old))
+    assert G.complete_dataset(tmp_path / "o", tiny_cfg("data.configurations=1"))
 
 
 def test_config_differences_name_the_dotted_keys():

@@ -120,6 +120,33 @@ def test_follow_edge_and_unfold_hold_two_corners(world):
     assert np.linalg.norm(sc.verts[rb.held[FREE]] - path[-1], axis=1).min() < cfg["world"]["robot"]["patch_radius"] + 0.01
 
 
+@pytest.mark.parametrize("slide", ["nearest", "hem"])
+def test_a_hem_slide_keeps_the_hem_between_the_fingers(world, slide):
+    """world.robot.slide: a pinch on the hem dragged into the sheet re-pinches the sheet (nearest)
+    or keeps the hem, slid through the fingers to the hem point nearest the hand (hem)."""
+    w, cfg = world
+    w.initial_position(np.random.default_rng(2))
+    sc, rb = w.scene, w.robot
+    rb.cfg = dict(rb.cfg, slide=slide)
+    centre = int(sc.index[sc.index.shape[0] // 2, sc.index.shape[1] // 2])
+    border = set(sc.border.tolist())
+    start_v = int(sc.border[len(sc.border) // 3])
+    start, end = sc.verts[start_v].copy(), sc.verts[centre].copy()
+    r = rb.follow_edge(FREE, np.linspace(start, end, 4))
+    assert r.ok and rb.holding(FREE), r.message
+    held = rb.held[FREE]
+    if slide == "nearest":
+        assert int(held[0]) not in border          # the fingers left the hem for the sheet
+        return
+    assert int(held[0]) in border
+    d = np.linalg.norm(sc.verts[sc.border] - rb.pos(FREE), axis=1)
+    # the pinch's centre is a local minimum of the distance to the hand along the border loop
+    k = sc.border.tolist().index(int(held[0]))
+    assert d[k] <= d[(k - 1) % len(d)] + 1e-6 and d[k] <= d[(k + 1) % len(d)] + 1e-6
+    with pytest.raises(ValueError, match="world.robot.slide must be one of"):
+        type(rb)(sc, dict(rb.cfg, slide="glide"))
+
+
 # --- the state rule, on hand-made shapes (no physics) ---------------------------------------------
 
 def _diamond(w):

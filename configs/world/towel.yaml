@@ -25,6 +25,10 @@ robot:
   rotate_speed: 180.0    # deg/s about the vertical axis
   shake: {amplitude: 0.05, frequency: 2.0, cycles: 3}   # m, Hz, periods (vertical)
   slide_step: 0.02       # m: Follow-Edge re-pinches the cloth every this distance (sliding pinch)
+  slide: nearest         # how: nearest re-pinches the cloth nearest the gripper (it may leave the hem
+                         # for the sheet beside it); hem keeps the hem it pinches between the fingers
+                         # and slides it through them to the hem point nearest the hand. slide and
+                         # slide_step act in episodes only: no dataset depends on them
   unfold_spread: 1.0     # Unfold pulls the held points apart to this fraction of their rest distance
   reach: {enabled: false, center: [0.0, 0.0, 1.0], radius: 0.9}  # optional reachability limit
 # Settle: the cloth is settled when the fastest vertex moves slower than speed_tol for hold_time;

@@ -141,11 +141,20 @@ def validate(cfg) -> None:
 
 
 IDENTITY_KEYS = ("world", "cloth", "camera", "data", "seed")
+EPISODE_ONLY = (("world", "robot", "slide"), ("world", "robot", "slide_step"))   # no frame depends on them
 
 
 def identity(cfg) -> dict:
-    """What makes a dataset: the config groups a manifest records and a rerun must match."""
-    return {k: cfg[k] for k in IDENTITY_KEYS}
+    """What makes a dataset: the config groups a manifest records and a rerun must match, less
+    the keys only episodes use (EPISODE_ONLY: Follow-Edge's slide, which generation never makes)."""
+    out = json.loads(json.dumps({k: cfg[k] for k in IDENTITY_KEYS}))
+    for *path, last in EPISODE_ONLY:
+        d = out
+        for k in path:
+            d = d.get(k) if isinstance(d, dict) else None
+        if isinstance(d, dict):
+            d.pop(last, None)
+    return out
 
 
 def config_differences(old, new, prefix: str = "") -> list[str]:
@@ -167,7 +176,9 @@ def config_differences(old, new, prefix: str = "") -> list[str]:
 
 
 def _refuse_foreign(out: Path, manifest: dict, ident: dict, strict: bool = True) -> None:
-    diff = config_differences(manifest.get("config"), ident)
+    old = manifest.get("config")
+    diff = config_differences(identity(old) if isinstance(old, dict) and set(IDENTITY_KEYS) <= set(old) else old,
+                              ident)
     if diff:
         shown = ", ".join(diff[:6]) + (f" and {len(diff) - 6} more" if len(diff) > 6 else "")
         msg = f"{out} holds a dataset made with another config (differs in: {shown})"

@@ -28,6 +28,9 @@ class ActionResult:
     held: list = field(default_factory=list)
 
 
+SLIDES = ("nearest", "hem")   # world.robot.slide: how Follow-Edge's sliding pinch picks the cloth
+
+
 def _quat_z(angle: float) -> np.ndarray:
     return np.array([np.cos(angle / 2), 0.0, 0.0, np.sin(angle / 2)])
 
@@ -37,6 +40,8 @@ class Robot:
         self.scene = scene
         self.cfg = cfg
         self.held: list[np.ndarray] = [np.zeros(0, int), np.zeros(0, int)]
+        if cfg.get("slide", "nearest") not in SLIDES:
+            raise ValueError(f"world.robot.slide must be one of {SLIDES}, got {cfg.get('slide')!r}")
         # Scripted procedures (the initial position) chain moves and settle once at the end.
         self.settle_after = True
 
@@ -99,10 +104,16 @@ class Robot:
         near = int(np.argmin(dist))
         if dist[near] > self.cfg["grasp_radius"]:
             return np.zeros(0, int)
+        return self._patch(near)
+
+    def _patch(self, near: int, keep_arm: int | None = None) -> np.ndarray:
+        """The vertices a pinch centred on vertex `near` holds (keep_arm: that arm's own held
+        vertices may stay in it, as a pinch that slides on)."""
+        v = self.scene.verts
         # the patch: vertices close to the nearest one, nearest first; others' held vertices excluded.
         # one_layer: only the nearest vertex's own piece of cloth (close in the flat sheet too): the
         # jaws open 8 mm, so they cannot also pinch a layer that hangs a couple of cm behind it
-        taken = set(np.concatenate(self.held).tolist())
+        taken = set(np.concatenate([h for a, h in enumerate(self.held) if a != keep_arm]).tolist())
         r = float(self.cfg["patch_radius"])
         dn = np.linalg.norm(v - v[near], axis=1)
         if self.cfg["patch_one_layer"]:
@@ -110,6 +121,26 @@ class Robot:
             dn = np.where(np.linalg.norm(uv - uv[near], axis=1) <= r, dn, np.inf)
         order = [i for i in np.argsort(dn) if dn[i] <= r and i not in taken]
         return np.asarray(order[: int(self.cfg["patch_max"])], int)
+
+    def _slide_on_hem(self, arm: int) -> np.ndarray:
+        """(slide: hem) the patch a sliding pinch holds after the hand moved: fingers closed on the
+        hem keep it between them, so the hem slides through them (both ways along the border, to
+        the border vertex nearest the hand) and never leaves them for the sheet beside it. A
+        pinch that holds no border vertex re-pinches the cloth nearest the hand, as slide: nearest."""
+        sc, p = self.scene, self.pos(arm)
+        at = {int(b): k for k, b in enumerate(sc.border)}
+        on = [int(h) for h in self.held[arm] if int(h) in at]
+        if not on:
+            return self._pick_vertices(p)
+        border, n = sc.border, len(sc.border)
+        dist = lambda k: float(np.linalg.norm(sc.verts[border[k % n]] - p))
+        k = at[min(on, key=lambda h: float(np.linalg.norm(sc.verts[h] - p)))]
+        while True:
+            step = min((k - 1, k + 1), key=dist)
+            if dist(step) >= dist(k):
+                break
+            k = step % n
+        return self._patch(int(border[k]), keep_arm=arm)
 
     def _move_mocap(self, arm: int, target: np.ndarray, speed: float) -> None:
         sc = self.scene
@@ -220,8 +251,9 @@ class Robot:
     def follow_edge(self, arm: int, path) -> ActionResult:
         """Pinch the cloth at path[0] and slide the pinch along path (a sliding grasp).
 
-        The slide is modelled by re-pinching the cloth nearest the gripper every slide_step metres,
-        so the fingers travel along the edge instead of dragging one point of it."""
+        The slide is modelled by re-pinching every slide_step metres, so the fingers travel along
+        the edge instead of dragging one point of it: slide nearest re-pinches the cloth nearest the
+        gripper, slide hem moves the pinch along the hem it holds (_slide_on_hem)."""
         arm = self._check_arm(arm)
         pts = np.asarray(path, float).reshape(-1, 3)
         if len(pts) < 2:
@@ -236,7 +268,8 @@ class Robot:
             n = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
             for k in range(1, n + 1):
                 self._move_mocap(arm, a + (b - a) * k / n, self.cfg["speed"])
-                verts = self._pick_vertices(self.pos(arm))
+                verts = self._slide_on_hem(arm) if self.cfg.get("slide", "nearest") == "hem" \
+                    else self._pick_vertices(self.pos(arm))
                 if len(verts):
                     self._attach(arm, verts)
         return self._result("follow_edge", self.holding(arm))
