@@ -1043,10 +1043,11 @@ def test_after_a_follow_edge_the_policy_spreads_or_releases_to_look_again(world,
         FoldingPolicy(dict(pc, follow=dict(pc["follow"], then="peek")), gamma)
 
 
-def test_a_hidden_reading_beside_a_backward_one_rotates_first_with_rotate_backward(world, eval_cfg):
-    """policy.follow.rotate_backward: a Follow-Edge whose followed edge has at least that share of
-    its points on the outline, with the other lateral point read folded backward, waits for the
-    Rotates (max_rotations); null never rotates first, a share above the path's never either."""
+def test_a_hidden_reading_along_the_outline_beside_a_backward_one_rotates_or_regrasps_instead(world, eval_cfg):
+    """policy.follow.outline_share: a Follow-Edge whose followed edge has at least that share of
+    its points on the outline, with the other lateral point read folded backward, gives way to
+    outline_instead: Rotates while max_rotations allows, or one regrasp of the lowest point per
+    attempt. null never; a share above the path's never either."""
     from unfolding.policy import outline_share
 
     hidden, backward = np.array([0, 0, 0, 1, 0], np.float32), np.array([0, 1, 0, 0, 0], np.float32)
@@ -1063,8 +1064,8 @@ def test_a_hidden_reading_beside_a_backward_one_rotates_first_with_rotate_backwa
     obs, edges, _, _ = _frame(w, cfg, pos)
     gamma = cfg["world"]["labels"]["gamma"]
     base = dict(eval_cfg["policy"], pattern="learned", locator=dict(eval_cfg["policy"]["locator"], states=[]))
-    assert base["follow"]["rotate_backward"] is None
-    with_rb = lambda v: dict(base, follow=dict(base["follow"], rotate_backward=v))
+    assert base["follow"]["outline_share"] is None
+    rule = lambda v, then="rotate": dict(base, follow=dict(base["follow"], outline_share=v, outline_instead=then))
     d = FoldingPolicy(base, gamma, state_model=States()).act(obs, edges)
     assert d.name == "follow_edge", d.note
     side = d.side
@@ -1073,19 +1074,26 @@ def test_a_hidden_reading_beside_a_backward_one_rotates_first_with_rotate_backwa
     assert f"{share:.2f} of the followed edge on the outline" in d.note
     d = FoldingPolicy(base, gamma, state_model=States(side)).act(obs, edges)
     assert (d.name, d.side) == ("follow_edge", side), d.note          # null: the paper's order
-    pol = FoldingPolicy(with_rb(0.0), gamma, state_model=States(side))
+    pol = FoldingPolicy(rule(0.0), gamma, state_model=States(side))
     for _ in range(int(base["max_rotations"])):
         d = pol.act(obs, edges)
-        assert (d.name, d.side) == ("rotate", other) and "Rotate first" in d.note, d.note
+        assert (d.name, d.side) == ("rotate", other) and "rotate instead" in d.note, d.note
     assert pol.act(obs, edges).name == "follow_edge"                   # no Rotates left: slide
+    pol = FoldingPolicy(rule(0.0, "regrasp"), gamma, state_model=States(side))
+    d = pol.act(obs, edges)
+    assert (d.name, d.phase) in {("grasp", "regrasp"), ("move", "regrasp")} and "regrasp instead" in d.note, d.note
+    pol.phase = "analyse"
+    assert pol.act(obs, edges).name == "follow_edge"                   # once per attempt
     if share < 1.0:
-        d = FoldingPolicy(with_rb(min(share + 0.01, 1.0)), gamma, state_model=States(side)).act(obs, edges)
+        d = FoldingPolicy(rule(min(share + 0.01, 1.0)), gamma, state_model=States(side)).act(obs, edges)
         assert d.name == "follow_edge", d.note
-    d = FoldingPolicy(with_rb(0.0), gamma, state_model=States()).act(obs, edges)
+    d = FoldingPolicy(rule(0.0), gamma, state_model=States()).act(obs, edges)
     assert d.name == "follow_edge"                                     # the other side is not backward
     for bad in (1.5, -0.1, "all"):
-        with pytest.raises(ValueError, match="policy.follow.rotate_backward must be null or a share"):
-            FoldingPolicy(with_rb(bad), gamma)
+        with pytest.raises(ValueError, match="policy.follow.outline_share must be null or a share"):
+            FoldingPolicy(rule(bad), gamma)
+    with pytest.raises(ValueError, match="policy.follow.outline_instead must be rotate or regrasp"):
+        FoldingPolicy(rule(0.5, "shake"), gamma)
 
 
 def test_a_point_off_the_cloth_takes_the_nearest_cloth_pixel_in_the_depth_band(eval_cfg):

@@ -213,9 +213,12 @@ class FoldingPolicy:
     def __init__(self, cfg: dict, gamma: float, state_model=None, locator=None):
         self.cfg, self.gamma = cfg, float(gamma)
         check_taper(cfg["verify"].get("taper"))
-        rb = cfg["follow"].get("rotate_backward")
+        rb = cfg["follow"].get("outline_share")
         if rb is not None and not (isinstance(rb, (int, float)) and 0.0 <= float(rb) <= 1.0):
-            raise ValueError(f"policy.follow.rotate_backward must be null or a share in [0, 1], got {rb!r}")
+            raise ValueError(f"policy.follow.outline_share must be null or a share in [0, 1], got {rb!r}")
+        if cfg["follow"].get("outline_instead", "rotate") not in ("rotate", "regrasp"):
+            raise ValueError(f"policy.follow.outline_instead must be rotate or regrasp, got "
+                             f"{cfg['follow']['outline_instead']!r}")
         if cfg["follow"].get("then", "spread") not in ("spread", "look"):
             raise ValueError(f"policy.follow.then must be spread or look, got {cfg['follow']['then']!r}")
         span_symmetry(1.0, 1.0, cfg["verify"].get("span_ref_m"))     # a bad span_ref_m fails here, not at the first Unfold
@@ -235,6 +238,7 @@ class FoldingPolicy:
         self.pulls = 0           # tension pulls since the last Unfold
         self.waits = 0           # Waits in a row for a cloth that was still moving in the frame
         self.looked = False      # (follow.then: look) the last Follow-Edge was released to look again
+        self.outline_regrasps = 0  # (follow.outline_instead: regrasp) regrasps made instead of a Follow-Edge
         self.last_area = None    # m^2: the silhouette's area below the hands before the last pull
         self.holder, self.free = HOLDER, FREE
         self.present = None      # the presenting hand's position (where a regrasp puts the new holder)
@@ -391,11 +395,15 @@ class FoldingPolicy:
             self.misses = 0
             return self._shake(obs, n_path, "analyse", a, best, f"{g['max_misses']} grasps in a row found no cloth")
         inward = int(g["inward_px"]) * (1 + self.misses)   # each miss aims further into the cloth
-        rot = self._rotate_first(best, cand[1], a)
-        if rot:
+        why = self._instead(best, cand[1], a)
+        if why and self.cfg["follow"]["outline_instead"] == "regrasp":
+            self.outline_regrasps += 1
+            self.shakes = 0
+            return self._regrasp_start(obs, a, n_path, best.reason + "; " + why)
+        if why:
             self.rotations += 1
             return Decision(_action("rotate", H, n_path, angle=np.radians(float(self.cfg["rotate_deg"]))),
-                            "rotate", "analyse", a, cand[1].side, [cand[1].pixel], best.reason + "; " + rot)
+                            "rotate", "analyse", a, cand[1].side, [cand[1].pixel], best.reason + "; " + why)
         if best.state in ACTIONABLE:
             self.acted_side = best.side
             self.shakes = 0
@@ -420,21 +428,27 @@ class FoldingPolicy:
         self.rotations = 0
         return self._shake(obs, n_path, "analyse", a, best, best.reason or "no pattern")
 
-    def _rotate_first(self, best, other, a: dict) -> str:
-        """(follow.rotate_backward) why a Rotate comes before the Follow-Edge that `best` would
-        make, or "": the other lateral point reads folded backward, Rotates remain, and at least
-        rotate_backward of the followed path runs on the silhouette's outline. On the training
-        towel the hem a hidden reading follows there leads down the outline, away from the corner
-        behind the front layer, and the turned face shows the fold from the front."""
-        lim = self.cfg["follow"].get("rotate_backward")
+    def _instead(self, best, other, a: dict) -> str:
+        """(follow.outline_share) why the Follow-Edge that `best` would make gives way to
+        follow.outline_instead, or "": at least outline_share of the followed path runs on the
+        silhouette's outline and the other lateral point reads folded backward; a Rotate while
+        Rotates remain (max_rotations), a regrasp of the lowest point once per attempt. On the
+        training towel the hem a hidden reading follows there leads down the outline to the
+        diagonal corner, away from the corner hidden behind the front layer."""
+        f = self.cfg["follow"]
+        lim = f.get("outline_share")
         if lim is None or best.state != FORWARD_HIDDEN or not best.path or other.state != BACKWARD \
-                or self.rotations >= int(self.cfg["max_rotations"]) or "geometry" not in a:
+                or "geometry" not in a:
+            return ""
+        if f["outline_instead"] == "rotate" and self.rotations >= int(self.cfg["max_rotations"]):
+            return ""
+        if f["outline_instead"] == "regrasp" and self.outline_regrasps >= 1:
             return ""
         share = outline_share(best.path, a["geometry"]["contour_mask"])
         if share < float(lim):
             return ""
-        return (f"{share:.2f} of the followed edge on the outline >= follow.rotate_backward, the "
-                f"{other.side} point folded backward: Rotate first")
+        return (f"{share:.2f} of the followed edge on the outline >= follow.outline_share, the "
+                f"{other.side} point folded backward: {f['outline_instead']} instead")
 
     def follow_path(self, path, obs, mask, inward: int, n_path: int) -> tuple[list, np.ndarray]:
         """(image points, world waypoints) of a Follow-Edge along the followed hem `path` (col,
