@@ -1064,7 +1064,8 @@ def test_a_hidden_reading_along_the_outline_beside_a_backward_one_rotates_or_reg
     obs, edges, _, _ = _frame(w, cfg, pos)
     gamma = cfg["world"]["labels"]["gamma"]
     base = dict(eval_cfg["policy"], pattern="learned", locator=dict(eval_cfg["policy"]["locator"], states=[]))
-    assert base["follow"]["outline_share"] is None
+    assert (base["follow"]["outline_share"], base["follow"]["outline_instead"]) == (0.5, "regrasp")
+    base = dict(base, follow=dict(base["follow"], outline_share=None))
     rule = lambda v, then="rotate": dict(base, follow=dict(base["follow"], outline_share=v, outline_instead=then))
     d = FoldingPolicy(base, gamma, state_model=States()).act(obs, edges)
     assert d.name == "follow_edge", d.note

@@ -83,13 +83,16 @@ follow:
                          # 7 backward and visible points as hidden at P 0.49-0.51 with P(backward)
                          # 0.46-0.50; the hidden ones it reads right have P >= 0.58 but one (0.51).
                          # 0.55 raises its per-lateral-point accuracy there from 88.8 to 89.5 % (640)
-  outline_share: null    # a hidden reading whose followed edge has at least this share of its points on the
+  outline_share: 0.5     # a hidden reading whose followed edge has at least this share of its points on the
                          # silhouette's outline, with the other lateral point folded backward, makes
-                         # outline_instead instead of the Follow-Edge (null = never; 0 = whatever the path).
-                         # On the training towel's natural Follow-Edges the path runs down the outline hem
-                         # to the diagonal corner, away from the corner hidden behind the front layer.
-                         # Not on: docs/rotate_backward_train.txt
-  outline_instead: rotate  # rotate (while max_rotations allows) | regrasp (the lowest point, once per attempt)
+                         # outline_instead instead of the Follow-Edge (null = never, seed 003's order; 0 =
+                         # whatever the path). On the training towel the path there runs down the outline
+                         # hem to the diagonal corner, away from the corner hidden behind the front layer:
+                         # 10 such slides in 32 attempts, each one rejected after the Unfold. Instead, a
+                         # regrasp unfolded the 10 in 134 actions (the slide: 160), a Rotate 9/10 in 147
+                         # (docs/follow_edge_instead_train.txt). Every path there lay on the outline, so
+                         # the share was not tuned: 0.5 = mostly along the outline
+  outline_instead: regrasp  # regrasp (the lowest point, once per attempt) | rotate (while max_rotations allows)
 spread:
   min_distance: 0.1      # m: the free hand is moved at least this far from the presenting hand
 tension:                 # after Unfold (this project's addition): pull the free hand outward while
