@@ -1140,3 +1140,25 @@ def test_follow_edge_probe_finds_the_hidden_corner_behind_the_front_layer(tmp_pa
     bad = subprocess.run([sys.executable, "scripts/follow_edge_probe.py", "--cases", "300046:top"],
                          capture_output=True, text=True)
     assert bad.returncode != 0 and "side must be left or right" in bad.stderr
+
+
+def test_attempt_csv_table_merges_records_and_reruns(tmp_path):
+    """scripts/attempt_csv_table.py: a rerun's row replaces the record's for its seed, and the
+    table counts the merged rows; a file that is not an attempts CSV is named in the error."""
+    import subprocess
+    import sys
+
+    head = "cloth,method,seed,unfolded,coverage,held_corners,correct_all_steps,classified_steps,correct_steps,actions,declared_done,error,action_sequence\n"
+    rec, rerun = tmp_path / "rec.csv", tmp_path / "rerun.csv"
+    rec.write_text(head + "b,own,1,0,0.8,0 -1,0,2,1,10,1,,x\nb,own,2,1,1.0,0 1,1,1,1,5,1,,y\n")
+    rerun.write_text(head + "b,own,1,1,0.99,0 1,1,1,1,6,1,,z\n")
+    out = tmp_path / "merged.csv"
+    r = subprocess.run([sys.executable, "scripts/attempt_csv_table.py", str(rec), str(rerun), "--out", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "  2/2" in r.stdout and "100.0 % (2/2)" in r.stdout and "2/2 | 5.5" in r.stdout, r.stdout
+    assert out.read_text().count("\n") == 3 and ",z\n" in out.read_text()
+    bad = tmp_path / "bad.csv"
+    bad.write_text("seed,unfolded\n1,1\n")
+    r = subprocess.run([sys.executable, "scripts/attempt_csv_table.py", str(bad)], capture_output=True, text=True)
+    assert r.returncode == 2 and "bad.csv: not an attempts CSV" in r.stderr
