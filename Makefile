@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 
 .PHONY: paper-data models reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own train-scale train-scale-local train-scale-own train-scale-global train-scale-own-seed1 export-own-pair export-own-flip evaluate bench-perception plots dataset-size table3 bench-forests train-forest-edges train-hough-corner state-data train-corner-state train-corner-state-ensemble train-corner-locator grasp-aim lateral-accuracy
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml constraints.txt
 	@if ! ldconfig -p | grep -q libOSMesa; then \
 	  echo "installing Debian libosmesa6 (headless MuJoCo rendering)"; \
 	  (apt-get update -qq && apt-get install -y -qq libosmesa6) || \
@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 	fi
 	@test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip 2>/dev/null || true
-	$(PY) -m pip install -q -e ".[dev]"
+	$(PY) -m pip install -q -c constraints.txt -e ".[dev]"
 	@touch $(STAMP)
 
 setup: $(STAMP)
