@@ -9,6 +9,8 @@ initial position holds a corner in it), arm 1 is the free hand.
               folded forward, corner hidden: Follow-Edge along the physical edge (the slide ends
                                              at the corner and keeps it pinched) -> spread
                                              (follow.then: look: release, and analyse a new frame)
+                                             (follow.outline_share: a slide along the outline with
+                                             the other point folded backward is a regrasp instead)
               folded backward: Rotate the presenting hand by rotate_deg
               unknown: Shake
   spread   -> Move the free hand level with the presenting one, across the camera's view, then
@@ -396,7 +398,7 @@ class FoldingPolicy:
             return self._shake(obs, n_path, "analyse", a, best, f"{g['max_misses']} grasps in a row found no cloth")
         inward = int(g["inward_px"]) * (1 + self.misses)   # each miss aims further into the cloth
         why = self._instead(best, cand[1], a)
-        if why and self.cfg["follow"]["outline_instead"] == "regrasp":
+        if why and self.cfg["follow"].get("outline_instead", "rotate") == "regrasp":
             self.outline_regrasps += 1
             self.shakes = 0
             return self._regrasp_start(obs, a, n_path, best.reason + "; " + why)
@@ -440,15 +442,16 @@ class FoldingPolicy:
         if lim is None or best.state != FORWARD_HIDDEN or not best.path or other.state != BACKWARD \
                 or "geometry" not in a:
             return ""
-        if f["outline_instead"] == "rotate" and self.rotations >= int(self.cfg["max_rotations"]):
+        then = f.get("outline_instead", "rotate")
+        if then == "rotate" and self.rotations >= int(self.cfg["max_rotations"]):
             return ""
-        if f["outline_instead"] == "regrasp" and self.outline_regrasps >= 1:
+        if then == "regrasp" and self.outline_regrasps >= 1:
             return ""
         share = outline_share(best.path, a["geometry"]["contour_mask"])
         if share < float(lim):
             return ""
         return (f"{share:.2f} of the followed edge on the outline >= follow.outline_share, the "
-                f"{other.side} point folded backward: {f['outline_instead']} instead")
+                f"{other.side} point folded backward: {then} instead")
 
     def follow_path(self, path, obs, mask, inward: int, n_path: int) -> tuple[list, np.ndarray]:
         """(image points, world waypoints) of a Follow-Edge along the followed hem `path` (col,
