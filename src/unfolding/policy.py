@@ -398,14 +398,12 @@ class FoldingPolicy:
             return self._shake(obs, n_path, "analyse", a, best, f"{g['max_misses']} grasps in a row found no cloth")
         inward = int(g["inward_px"]) * (1 + self.misses)   # each miss aims further into the cloth
         why = self._instead(best, cand[1], a)
-        if why and self.cfg["follow"].get("outline_instead", "rotate") == "regrasp":
+        if why:
+            if self.cfg["follow"].get("outline_instead", "rotate") == "rotate":
+                return self._rotate(a, cand[1], n_path, best.reason + "; " + why)
             self.outline_regrasps += 1
             self.shakes = 0
             return self._regrasp_start(obs, a, n_path, best.reason + "; " + why)
-        if why:
-            self.rotations += 1
-            return Decision(_action("rotate", H, n_path, angle=np.radians(float(self.cfg["rotate_deg"]))),
-                            "rotate", "analyse", a, cand[1].side, [cand[1].pixel], best.reason + "; " + why)
         if best.state in ACTIONABLE:
             self.acted_side = best.side
             self.shakes = 0
@@ -424,11 +422,15 @@ class FoldingPolicy:
             return Decision(_action("follow_edge", F, n_path, path=world), "follow_edge", "analyse", a, best.side,
                             pts, best.reason + f"; {share:.2f} of the followed edge on the outline")
         if best.state == BACKWARD and self.rotations < int(self.cfg["max_rotations"]):
-            self.rotations += 1
-            return Decision(_action("rotate", H, n_path, angle=np.radians(float(self.cfg["rotate_deg"]))),
-                            "rotate", "analyse", a, best.side, [best.pixel], best.reason)
+            return self._rotate(a, best, n_path, best.reason)
         self.rotations = 0
         return self._shake(obs, n_path, "analyse", a, best, best.reason or "no pattern")
+
+    def _rotate(self, a: dict, lat, n_path: int, note: str) -> Decision:
+        """Rotate the presenting hand by rotate_deg, for lateral point lat (counted: max_rotations)."""
+        self.rotations += 1
+        return Decision(_action("rotate", self.holder, n_path, angle=np.radians(float(self.cfg["rotate_deg"]))),
+                        "rotate", "analyse", a, lat.side, [lat.pixel], note)
 
     def _instead(self, best, other, a: dict) -> str:
         """(follow.outline_share) why the Follow-Edge that `best` would make gives way to
