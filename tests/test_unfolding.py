@@ -1156,8 +1156,14 @@ def test_attempt_csv_table_merges_records_and_reruns(tmp_path):
     r = subprocess.run([sys.executable, "scripts/attempt_csv_table.py", str(rec), str(rerun), "--out", str(out)],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    assert "  2/2" in r.stdout and "100.0 % (2/2)" in r.stdout and "2/2 | 5.5" in r.stdout, r.stdout
+    assert "  2/2" in r.stdout and "100.0 % (2/2)" in r.stdout and "2/2 | 5.5 | -" in r.stdout, r.stdout
     assert out.read_text().count("\n") == 3 and ",z\n" in out.read_text()
+    r = subprocess.run([sys.executable, "scripts/attempt_csv_table.py", str(rec), "--seeds", "1"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0 and "  0/1" in r.stdout and "| 10.0 | 1" in r.stdout, r.stdout
+    r = subprocess.run([sys.executable, "scripts/attempt_csv_table.py", str(rec), "--seeds", "5-9"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "no attempts left (--seeds 5-9)" in r.stderr, r.stderr
     bad = tmp_path / "bad.csv"
     bad.write_text("seed,unfolded\n1,1\n")
     r = subprocess.run([sys.executable, "scripts/attempt_csv_table.py", str(bad)], capture_output=True, text=True)
