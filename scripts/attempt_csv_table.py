@@ -60,7 +60,10 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     try:
         rows = merge(a.csv)
-        keep = None if a.seeds is None else set(parse_seeds(a.seeds))
+        try:
+            keep = None if a.seeds is None else set(parse_seeds(a.seeds))
+        except ValueError:
+            raise ValueError(f"--seeds {a.seeds!r}: expected ranges and seeds like 100020-100059 or 1,5,7") from None
     except (OSError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

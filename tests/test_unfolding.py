@@ -1164,6 +1164,9 @@ def test_attempt_csv_table_merges_records_and_reruns(tmp_path):
     r = subprocess.run([sys.executable, "scripts/attempt_csv_table.py", str(rec), "--seeds", "5-9"],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "no attempts left (--seeds 5-9)" in r.stderr, r.stderr
+    r = subprocess.run([sys.executable, "scripts/attempt_csv_table.py", str(rec), "--seeds", "1-x"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "--seeds '1-x': expected ranges" in r.stderr, r.stderr
     bad = tmp_path / "bad.csv"
     bad.write_text("seed,unfolded\n1,1\n")
     r = subprocess.run([sys.executable, "scripts/attempt_csv_table.py", str(bad)], capture_output=True, text=True)
