@@ -59,11 +59,12 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default=None, help="keep only these seeds, e.g. 100020-100059 or 1,5,7")
     a = ap.parse_args(argv)
     try:
+        keep = None if a.seeds is None else set(parse_seeds(a.seeds))
+    except ValueError:
+        print(f"error: --seeds {a.seeds!r}: expected ranges and seeds like 100020-100059 or 1,5,7", file=sys.stderr)
+        return 2
+    try:
         rows = merge(a.csv)
-        try:
-            keep = None if a.seeds is None else set(parse_seeds(a.seeds))
-        except ValueError:
-            raise ValueError(f"--seeds {a.seeds!r}: expected ranges and seeds like 100020-100059 or 1,5,7") from None
     except (OSError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
