@@ -218,7 +218,7 @@ class FoldingPolicy:
         rb = cfg["follow"].get("outline_share")
         if rb is not None and not (isinstance(rb, (int, float)) and 0.0 <= float(rb) <= 1.0):
             raise ValueError(f"policy.follow.outline_share must be null or a share in [0, 1], got {rb!r}")
-        if cfg["follow"].get("outline_instead", "rotate") not in ("rotate", "regrasp"):
+        if cfg["follow"]["outline_instead"] not in ("rotate", "regrasp"):
             raise ValueError(f"policy.follow.outline_instead must be rotate or regrasp, got "
                              f"{cfg['follow']['outline_instead']!r}")
         if cfg["follow"].get("then", "spread") not in ("spread", "look"):
@@ -399,7 +399,7 @@ class FoldingPolicy:
         inward = int(g["inward_px"]) * (1 + self.misses)   # each miss aims further into the cloth
         why = self._instead(best, cand[1], a)
         if why:
-            if self.cfg["follow"].get("outline_instead", "rotate") == "rotate":
+            if self.cfg["follow"]["outline_instead"] == "rotate":
                 return self._rotate(a, cand[1], n_path, best.reason + "; " + why)
             self.outline_regrasps += 1
             self.shakes = 0
@@ -444,7 +444,7 @@ class FoldingPolicy:
         if lim is None or best.state != FORWARD_HIDDEN or not best.path or other.state != BACKWARD \
                 or "geometry" not in a:
             return ""
-        then = f.get("outline_instead", "rotate")
+        then = f["outline_instead"]
         if then == "rotate" and self.rotations >= int(self.cfg["max_rotations"]):
             return ""
         if then == "regrasp" and self.outline_regrasps >= 1:
