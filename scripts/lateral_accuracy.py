@@ -12,6 +12,11 @@ a forward-hidden reading below P whose runner-up is folded backward is read as b
 as "<model>_<edges>_minp" beside the plain argmax. --validation keeps only the corner-state
 recipe's validation configurations (unfolding.statetrain.val_configurations, seed 0, 0.2), the
 frames on which the training towel's choices are made.
+
+With two or more --state-model, each later model is compared with the first, configuration by
+configuration: the views of one configuration show one hanging shape, so the lateral points are
+not independent, and the difference's 95 % interval comes from resampling whole configurations
+(--bootstrap resamples, seeded).
 """
 from __future__ import annotations
 
@@ -26,6 +31,25 @@ from clothsim.states import STATE_NAMES
 from unfolding.corners import PHYSICAL, analyse
 
 
+def count(M, hits, key: str, config: int, true: int, pred: int):
+    M[key][true, pred] += 1
+    h = hits[key].setdefault(config, [0, 0])
+    h[0] += int(true == pred)
+    h[1] += 1
+
+
+def paired_difference(ref: dict, other: dict, n: int, seed: int = 0):
+    """(difference, 2.5 %, 97.5 %, configurations) in accuracy points of other - ref, from
+    {configuration: [correct, total]}, resampling whole configurations."""
+    cfgs = sorted(ref)
+    a = np.array([ref[c] for c in cfgs], float)
+    b = np.array([other[c] for c in cfgs], float)
+    diff = lambda k: 100 * (b[k, 0].sum() - a[k, 0].sum()) / a[k, 1].sum()
+    rng = np.random.default_rng(seed)
+    boot = [diff(rng.integers(0, len(cfgs), len(cfgs))) for _ in range(int(n))]
+    return diff(np.arange(len(cfgs))), *np.percentile(boot, [2.5, 97.5]), len(cfgs)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("datasets", nargs="+")
@@ -37,6 +61,8 @@ def main():
     ap.add_argument("--configs", type=str, default=None, help="a:b slice of configurations")
     ap.add_argument("--hidden-min-p", type=float, default=None,
                     help="also score the learned readings through policy.read_state with this follow.min_p")
+    ap.add_argument("--bootstrap", type=int, default=2000,
+                    help="configuration resamples for the paired comparison of the state models (0 = off)")
     ap.add_argument("--validation", action="store_true",
                     help="only the corner-state recipe's validation configurations (seed 0, val_fraction 0.2)")
     a = ap.parse_args()
@@ -64,6 +90,7 @@ def main():
             idx = list(idx)[s0:s1]
         if a.validation:
             idx = [i for i in idx if i in set(val_configurations(np.arange(len(ds)), 0, 0.2).tolist())]
+        hits = {k: {} for k in M}      # key -> {configuration: [correct, total]}
         for i in idx:
             c = ds.configuration(i)
             for v in range(0, c["depth"].shape[0], a.every):
@@ -82,13 +109,14 @@ def main():
                 for name, e in edge_sets:
                     an = analyse(depth, z, gamma, *e, ccfg, held_px=hp)
                     for s in ("left", "right"):
-                        M[name][gt[s], an[s].state] += 1
+                        count(M, hits, name, i, gt[s], an[s].state)
                     for mk, sm in sms.items():
                         pr = sm.probabilities(depth, z, *e, an)
                         for s in ("left", "right"):
-                            M[f"{mk}_{name}"][gt[s], int(np.argmax(pr[s])) if s in pr else 4] += 1
+                            count(M, hits, f"{mk}_{name}", i, gt[s], int(np.argmax(pr[s])) if s in pr else 4)
                             if a.hidden_min_p is not None:
-                                M[f"{mk}_{name}_minp"][gt[s], read_state(pr[s], a.hidden_min_p)[0] if s in pr else 4] += 1
+                                count(M, hits, f"{mk}_{name}_minp", i, gt[s],
+                                      read_state(pr[s], a.hidden_min_p)[0] if s in pr else 4)
         print(f"\n== {root}")
         for k, m in M.items():
             if m.sum() == 0:
@@ -97,6 +125,15 @@ def main():
                   f"rows true, cols predicted {[s[:8] for s in STATE_NAMES]}")
             for row in m:
                 print("               ", row.tolist())
+        if len(sms) > 1 and a.bootstrap > 0:
+            first = next(iter(sms))
+            for k in M:
+                if k.startswith(first + "_") or not any(k.startswith(m + "_") for m in sms) or M[k].sum() == 0:
+                    continue
+                ref = first + k[k.index("_"):]
+                d, lo, hi, n = paired_difference(hits[ref], hits[k], a.bootstrap)
+                print(f"{k} - {ref}: {d:+.1f} points, 95 % interval over {n} resampled configurations "
+                      f"[{lo:+.1f}, {hi:+.1f}]")
 
 
 if __name__ == "__main__":

@@ -134,6 +134,14 @@ def test_train_export_and_runtime_agree(tiny_dataset, tmp_path):  # noqa: F811
     assert r.returncode == 0, r.stderr
     scored = [ln.split(":")[0].strip() for ln in r.stdout.splitlines() if "of 18 lateral points" in ln]
     assert scored == ["oracle", "model_oracle", "model_oracle_minp"], r.stdout   # 2 sides x 3 views x 3 configurations
+    # two state models: the later one compared with the first over resampled configurations (itself: no difference)
+    r = subprocess.run([sys.executable, "scripts/lateral_accuracy.py", str(tiny_dataset), "--own", "none",
+                        "--state-model", str(onnx_path), "--state-model", str(onnx_path), "--bootstrap", "50"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    paired = [ln for ln in r.stdout.splitlines() if " - model0_" in ln]
+    assert paired == ["model1_oracle - model0_oracle: +0.0 points, 95 % interval over 3 resampled configurations "
+                      "[+0.0, +0.0]"], r.stdout
 
 
 def test_runtime_rejects_missing_and_foreign_models(tmp_path):
@@ -350,3 +358,15 @@ def test_detail_channel_is_the_relief_about_the_windows_median():
     assert y.shape == (5, 20, 20)
     np.testing.assert_array_equal(y[:4], lateral_input(depth, 1.0, mask, rows, cols, prob, (30, 30), "left", half))
     np.testing.assert_allclose(y[4], x[4].reshape(20, 2, 20, 2).mean((1, 3)), atol=1e-6)
+
+
+def test_paired_difference_resamples_whole_configurations():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("lateral_accuracy", "scripts/lateral_accuracy.py")
+    la = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(la)
+    ref, other = {0: [5, 10], 1: [5, 10]}, {0: [6, 10], 1: [5, 10]}
+    d, lo, hi, n = la.paired_difference(ref, other, 400)
+    # +1 correct of 20 points; resampling two configurations gives +0, +5 or +10 points
+    assert (d, lo, hi, n) == (5.0, 0.0, 10.0, 2)
