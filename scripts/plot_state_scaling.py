@@ -49,6 +49,10 @@ def main(argv=None):
     if len(models) != len(a.configurations):
         ap.error(f"--configurations has {len(a.configurations)} values but {a.scores} scores {len(models)} "
                  f"models with {a.edges} edges ({models})")
+    missing = [m for m in models[1:] if m not in ci]
+    if missing:
+        ap.error(f"{a.scores} has no interval for {missing} with {a.edges} edges: run lateral_accuracy.py with "
+                 f"--bootstrap above 0")
     y = [acc[m] for m in models]
     lo = [0.0 if m == "model0" else acc[m] - (acc["model0"] + ci[m][0]) for m in models]
     hi = [0.0 if m == "model0" else (acc["model0"] + ci[m][1]) - acc[m] for m in models]
@@ -57,7 +61,7 @@ def main(argv=None):
     for x, v in zip(a.configurations, y):
         ax.annotate(f"{v:.1f} %", (x, v), textcoords="offset points", xytext=(6, -12))
     ax.set_xlabel("training-towel configurations trained on")
-    ax.set_ylabel(f"held-out points correct (%)")
+    ax.set_ylabel("held-out points correct (%)")
     ax.set_title(f"Corner-state classifier, {n} held-out lateral points, {a.edges} edges\n"
                  f"bars: 95 % interval of the difference from the first model (configurations resampled)",
                  fontsize=9)

@@ -29,3 +29,6 @@ def test_parse_takes_one_edge_sets_rows_and_intervals(tmp_path):
     assert (tmp_path / "p.png").stat().st_size > 0
     with pytest.raises(SystemExit):     # three configuration counts for two models
         ps.main([str(tmp_path / "s.txt"), "--configurations", "40", "120", "160", "--out", str(tmp_path / "q.png")])
+    (tmp_path / "n.txt").write_text(TEXT.rsplit("model1_own -", 1)[0])   # scored with --bootstrap 0: no interval
+    with pytest.raises(SystemExit):
+        ps.main([str(tmp_path / "n.txt"), "--configurations", "40", "120", "--out", str(tmp_path / "r.png")])
