@@ -6,7 +6,7 @@ export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= osmesa
 STAMP := $(VENV)/.installed
 
-.PHONY: paper-data models reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own train-scale train-scale-local train-scale-own train-scale-global train-scale-own-seed1 export-own-pair export-own-flip evaluate bench-perception plots dataset-size table3 bench-forests train-forest-edges train-hough-corner state-data train-corner-state train-corner-state-ensemble train-corner-locator grasp-aim lateral-accuracy
+.PHONY: paper-data models reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own train-scale train-scale-local train-scale-own train-scale-global train-scale-own-seed1 export-own-pair export-own-flip evaluate bench-perception plots dataset-size table3 bench-forests train-forest-edges train-hough-corner state-data train-corner-state train-corner-state-ensemble train-corner-locator grasp-aim lateral-accuracy state-heldout
 
 $(STAMP): pyproject.toml constraints.txt
 	@if ! ldconfig -p | grep -q libOSMesa; then \
@@ -240,6 +240,15 @@ train-corner-locator: $(STAMP) paper-data
 grasp-aim: $(STAMP)
 	$(PY) scripts/grasp_aim.py data/paper_train_s0 --val-only
 	$(PY) scripts/grasp_aim.py data/paper_train_s0 --val-only --locator outputs/runs/corner_locator/model.onnx
+
+# The corner-state classifier on data/heldout_train_s2 (24 training-towel configurations x 12 views,
+# never trained on; generated on first use, about 8 min on 2 workers): the release against the recipe's
+# model (make train-corner-state), with the paired interval over resampled configurations.
+HELDOUT = data/heldout_train_s2
+state-heldout: $(STAMP)
+	$(PY) -m clothsim.generate data=paper data.configurations=24 data.views=12 seed=2 workers=2 out=$(HELDOUT)
+	$(PY) scripts/lateral_accuracy.py $(HELDOUT) --own models/own.onnx --state-model models/corner_state.onnx \
+	  --state-model outputs/runs/corner_state/model.onnx
 
 lateral-accuracy: $(STAMP)
 	$(PY) scripts/lateral_accuracy.py data/test_a_s1000 data/test_b_s1000 data/test_c_s1000 data/test_d_s1000 \
