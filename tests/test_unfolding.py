@@ -1171,3 +1171,39 @@ def test_attempt_csv_table_merges_records_and_reruns(tmp_path):
     bad.write_text("seed,unfolded\n1,1\n")
     r = subprocess.run([sys.executable, "scripts/attempt_csv_table.py", str(bad)], capture_output=True, text=True)
     assert r.returncode == 2 and "bad.csv: not an attempts CSV" in r.stderr
+
+
+def test_compare_attempts_pairs_seeds_and_counts_discordant_ones(tmp_path):
+    """scripts/compare_attempts.py: only the seeds in both runs count; the unfolding seeds that
+    differ, the per-step rates and their difference are the hand-counted ones; a run compared with
+    itself differs by exactly zero; the exact sign test is McNemar's."""
+    import subprocess
+    import sys
+
+    head = "cloth,method,seed,unfolded,coverage,held_corners,correct_all_steps,classified_steps,correct_steps,actions,declared_done,error,action_sequence\n"
+    base, new = tmp_path / "base.csv", tmp_path / "new.csv"
+    base.write_text(head + "".join(f"b,own,{s},{u},1.0,0 1,0,{n},{k},5,1,,x\n"
+                                   for s, u, n, k in [(1, 1, 2, 1), (2, 0, 2, 0), (3, 1, 1, 1), (4, 1, 1, 1)]))
+    new.write_text(head + "".join(f"b,own,{s},{u},1.0,0 1,0,{n},{k},5,1,,x\n"
+                                  for s, u, n, k in [(1, 1, 2, 2), (2, 1, 2, 1), (3, 1, 1, 1), (4, 0, 1, 0), (5, 0, 9, 0)]))
+    run = lambda *a: subprocess.run([sys.executable, "scripts/compare_attempts.py", *map(str, a)],
+                                    capture_output=True, text=True)
+    r = run(base, new, "--bootstrap", 300)
+    assert r.returncode == 0, r.stderr
+    row = r.stdout.splitlines()[1]
+    assert "|     4 |    3 / 3 " in row and "| 1 / 1 (p 1.00) |" in row, row
+    assert "50.0 % (3/6) /  66.7 % (4/6) | +16.7 [" in row, row
+    lo, hi = (float(x) for x in row.split("[")[-1].rstrip("]").split(","))
+    assert -100 <= lo <= 16.7 <= hi <= 100 and lo < hi
+    same = run(base, base, "--bootstrap", 50)
+    assert same.returncode == 0 and "+0.0 [ +0.0,  +0.0]" in same.stdout, same.stdout
+    other = tmp_path / "other.csv"
+    other.write_text(head + "a,own,1,1,1.0,0 1,1,1,1,5,1,,x\n")
+    r = run(base, other)
+    assert r.returncode == 2 and "share no (cloth, method, seed)" in r.stderr, r.stderr
+    sys.path.insert(0, "scripts")
+    try:
+        from compare_attempts import sign_test
+    finally:
+        sys.path.remove("scripts")
+    assert sign_test(0, 5) == pytest.approx(2 / 32) and sign_test(3, 3) == 1.0 and sign_test(0, 0) == 1.0

@@ -1,0 +1,109 @@
+"""Two closed-loop runs on the same seeds, compared paired: per cloth and pooled, the unfolding
+counts with the seeds that differ (an exact two-sided sign test over them) and corner
+classification per step, with a 95 % interval of the difference that resamples seeds (within
+each cloth, so the pooled row keeps the cloths' weights). The steps of one attempt follow each
+other, so they are not independent: the attempt is the unit that is resampled.
+
+    python scripts/compare_attempts.py docs/attempts_fresh60_abcd.csv docs/attempts_state_recipe_p60.csv
+
+Only the (cloth, method, seed) rows present in both files count; the first file is the baseline.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from math import comb
+
+import numpy as np
+
+from attempt_csv_table import merge
+
+
+def sign_test(b: int, c: int) -> float:
+    """Two-sided exact binomial p for b against c discordant pairs (McNemar's exact test)."""
+    n = b + c
+    if n == 0:
+        return 1.0
+    k = min(b, c)
+    return min(1.0, 2 * sum(comb(n, i) for i in range(k + 1)) / 2 ** n)
+
+
+def paired(base: list[dict], new: list[dict]) -> dict:
+    """{(cloth, method): [(base row, new row), ...]} over the keys in both."""
+    a = {(r["cloth"], r["method"], int(r["seed"])): r for r in base}
+    b = {(r["cloth"], r["method"], int(r["seed"])): r for r in new}
+    out: dict = {}
+    for k in sorted(a.keys() & b.keys()):
+        out.setdefault(k[:2], []).append((a[k], b[k]))
+    return out
+
+
+def _arrays(pairs):
+    g = lambda i, key: np.array([int(p[i][key]) for p in pairs])
+    return (g(0, "unfolded"), g(1, "unfolded"), g(0, "correct_steps"), g(0, "classified_steps"),
+            g(1, "correct_steps"), g(1, "classified_steps"))
+
+
+def step_diff(groups, boot: int, seed: int) -> tuple[float, float, float]:
+    """Per-step rate new - base (points), pooled over groups, with a seed-resampled 95 % interval."""
+    arrs = [_arrays(p) for p in groups]
+    rate = lambda ok, n: ok.sum() / max(n.sum(), 1)
+
+    def diff(idx):
+        sel = [tuple(x[i] for x in a) for a, i in zip(arrs, idx)]
+        cat = [np.concatenate([s[j] for s in sel]) for j in range(6)]
+        return 100 * (rate(cat[4], cat[5]) - rate(cat[2], cat[3]))
+
+    d = diff([np.arange(len(a[0])) for a in arrs])
+    if boot <= 0:
+        return d, float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    ds = [diff([rng.integers(0, len(a[0]), len(a[0])) for a in arrs]) for _ in range(boot)]
+    lo, hi = np.percentile(ds, [2.5, 97.5])
+    return d, float(lo), float(hi)
+
+
+def table(groups: dict, boot: int, seed: int) -> str:
+    lines = ["cloth method  | seeds | unfolded base / new | only base / only new (sign test p) "
+             "| per step base / new            | difference [95 % interval]"]
+
+    def row(name, pair_lists):
+        arr = [_arrays(p) for p in pair_lists]
+        cat = [np.concatenate([a[j] for a in arr]) for j in range(6)]
+        ua, ub = cat[0], cat[1]
+        only_a, only_b = int(((ua == 1) & (ub == 0)).sum()), int(((ua == 0) & (ub == 1)).sum())
+        pa, pb = cat[2].sum() / max(cat[3].sum(), 1), cat[4].sum() / max(cat[5].sum(), 1)
+        d, lo, hi = step_diff(pair_lists, boot, seed)
+        lines.append(f"{name:13} | {len(ua):5} | {ua.sum():4} / {ub.sum():<4}         | {only_a} / {only_b} "
+                     f"(p {sign_test(only_a, only_b):.2f}) | {100 * pa:5.1f} % ({cat[2].sum()}/{cat[3].sum()}) / "
+                     f"{100 * pb:5.1f} % ({cat[4].sum()}/{cat[5].sum()}) | {d:+5.1f} [{lo:+5.1f}, {hi:+5.1f}]")
+
+    for (cloth, method), p in groups.items():
+        row(f"{cloth:5} {method}", [p])
+    if len(groups) > 1:
+        row("pooled", list(groups.values()))
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("base", help="the baseline run's attempt CSV")
+    ap.add_argument("new", help="the other run's attempt CSV, on (some of) the same seeds")
+    ap.add_argument("--bootstrap", type=int, default=2000, help="resamples for the interval (0: none)")
+    ap.add_argument("--seed", type=int, default=0, help="the resampling's seed")
+    a = ap.parse_args(argv)
+    try:
+        base, new = merge([a.base]), merge([a.new])
+    except (OSError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    groups = paired(base, new)
+    if not groups:
+        print(f"error: {a.base} and {a.new} share no (cloth, method, seed)", file=sys.stderr)
+        return 2
+    print(table(groups, a.bootstrap, a.seed))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
