@@ -5,6 +5,7 @@ each cloth, so the pooled row keeps the cloths' weights). The steps of one attem
 other, so they are not independent: the attempt is the unit that is resampled.
 
     python scripts/compare_attempts.py docs/attempts_fresh60_abcd.csv docs/attempts_state_recipe_p60.csv
+    python scripts/compare_attempts.py docs/attempts_fresh60_abcd.csv docs/attempts_state_recipe_p60.csv --seeds 100020-100059
 
 Only the (cloth, method, seed) rows present in both files count; the first file is the baseline.
 """
@@ -17,6 +18,7 @@ from math import comb
 import numpy as np
 
 from attempt_csv_table import merge
+from attempt_records import seeds as parse_seeds
 
 
 def sign_test(b: int, c: int) -> float:
@@ -76,7 +78,8 @@ def table(groups: dict, boot: int, seed: int) -> str:
         d, lo, hi = step_diff(pair_lists, boot, seed)
         lines.append(f"{name:13} | {len(ua):5} | {ua.sum():4} / {ub.sum():<4}         | {only_a} / {only_b} "
                      f"(p {sign_test(only_a, only_b):.2f}) | {100 * pa:5.1f} % ({cat[2].sum()}/{cat[3].sum()}) / "
-                     f"{100 * pb:5.1f} % ({cat[4].sum()}/{cat[5].sum()}) | {d:+5.1f} [{lo:+5.1f}, {hi:+5.1f}]")
+                     f"{100 * pb:5.1f} % ({cat[4].sum()}/{cat[5].sum()}) | {d:+5.1f} "
+                     + (f"[{lo:+5.1f}, {hi:+5.1f}]" if boot > 0 else "(no interval: --bootstrap 0)"))
 
     for (cloth, method), p in groups.items():
         row(f"{cloth:5} {method}", [p])
@@ -91,15 +94,24 @@ def main(argv=None) -> int:
     ap.add_argument("new", help="the other run's attempt CSV, on (some of) the same seeds")
     ap.add_argument("--bootstrap", type=int, default=2000, help="resamples for the interval (0: none)")
     ap.add_argument("--seed", type=int, default=0, help="the resampling's seed")
+    ap.add_argument("--seeds", default=None, help="compare only these attempt seeds, e.g. 100020-100059 or 1,5,7")
     a = ap.parse_args(argv)
+    try:
+        keep = None if a.seeds is None else set(parse_seeds(a.seeds))
+    except ValueError:
+        print(f"error: --seeds {a.seeds!r}: expected ranges and seeds like 100020-100059 or 1,5,7", file=sys.stderr)
+        return 2
     try:
         base, new = merge([a.base]), merge([a.new])
     except (OSError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    if keep is not None:
+        base, new = ([r for r in rows if int(r["seed"]) in keep] for rows in (base, new))
     groups = paired(base, new)
     if not groups:
-        print(f"error: {a.base} and {a.new} share no (cloth, method, seed)", file=sys.stderr)
+        print(f"error: {a.base} and {a.new} share no (cloth, method, seed)"
+              + (f" among --seeds {a.seeds}" if keep is not None else ""), file=sys.stderr)
         return 2
     print(table(groups, a.bootstrap, a.seed))
     return 0

@@ -1201,6 +1201,10 @@ def test_compare_attempts_pairs_seeds_and_counts_discordant_ones(tmp_path):
     other.write_text(head + "a,own,1,1,1.0,0 1,1,1,1,5,1,,x\n")
     r = run(base, other)
     assert r.returncode == 2 and "share no (cloth, method, seed)" in r.stderr, r.stderr
+    r = run(base, new, "--seeds", "2-3", "--bootstrap", 0)
+    assert r.returncode == 0 and "|     2 |    1 / 2 " in r.stdout and "| 0 / 1 (p 1.00) |" in r.stdout, r.stdout
+    r = run(base, new, "--seeds", "7-9")
+    assert r.returncode == 2 and "among --seeds 7-9" in r.stderr, r.stderr
     sys.path.insert(0, "scripts")
     try:
         from compare_attempts import sign_test
