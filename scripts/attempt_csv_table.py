@@ -17,7 +17,7 @@ import csv
 import sys
 from pathlib import Path
 
-from attempt_records import seeds as parse_seeds
+from attempt_records import seed_option
 from edgenet.evaluation import wilson
 
 NEEDED = ("cloth", "method", "seed", "unfolded", "classified_steps", "correct_steps", "correct_all_steps", "actions")
@@ -59,11 +59,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default=None, help="keep only these seeds, e.g. 100020-100059 or 1,5,7")
     a = ap.parse_args(argv)
     try:
-        keep = None if a.seeds is None else set(parse_seeds(a.seeds))
-    except ValueError:
-        print(f"error: --seeds {a.seeds!r}: expected ranges and seeds like 100020-100059 or 1,5,7", file=sys.stderr)
-        return 2
-    try:
+        keep = seed_option(a.seeds)
         rows = merge(a.csv)
     except (OSError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)

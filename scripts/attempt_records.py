@@ -20,6 +20,16 @@ def seeds(text: str) -> list[int]:
     return out
 
 
+def seed_option(text: str | None) -> set | None:
+    """A script's --seeds option: None (all seeds) or the set of seeds; ValueError names the option."""
+    if text is None:
+        return None
+    try:
+        return set(seeds(text))
+    except ValueError:
+        raise ValueError(f"--seeds {text!r}: expected ranges and seeds like 100020-100059 or 1,5,7") from None
+
+
 def missing(paths) -> str | None:
     """An error line for the first path that is not a file, or None."""
     for p in paths:

@@ -18,7 +18,7 @@ from math import comb
 import numpy as np
 
 from attempt_csv_table import merge
-from attempt_records import seeds as parse_seeds
+from attempt_records import seed_option
 
 
 def sign_test(b: int, c: int) -> float:
@@ -97,11 +97,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default=None, help="compare only these attempt seeds, e.g. 100020-100059 or 1,5,7")
     a = ap.parse_args(argv)
     try:
-        keep = None if a.seeds is None else set(parse_seeds(a.seeds))
-    except ValueError:
-        print(f"error: --seeds {a.seeds!r}: expected ranges and seeds like 100020-100059 or 1,5,7", file=sys.stderr)
-        return 2
-    try:
+        keep = seed_option(a.seeds)
         base, new = merge([a.base]), merge([a.new])
     except (OSError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
