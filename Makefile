@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 
 .PHONY: paper-data models reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own train-scale train-scale-local train-scale-own train-scale-global train-scale-own-seed1 export-own-pair export-own-flip evaluate bench-perception plots dataset-size table3 bench-forests train-forest-edges train-hough-corner state-data train-corner-state train-corner-state-ensemble train-corner-locator grasp-aim lateral-accuracy state-heldout
 
-# The install (torch with its CUDA libraries, MuJoCo, OpenCV) takes about 7 GB in $(VENV); less free
+# The install (torch with its CUDA libraries, MuJoCo, OpenCV) takes about 6.5 GB in $(VENV); less free
 # space than INSTALL_MIN_GB stops with a message instead of pip's "No space left on device" halfway.
 INSTALL_MIN_GB ?= 8
 $(STAMP): pyproject.toml constraints.txt
