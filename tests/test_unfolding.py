@@ -1211,3 +1211,24 @@ def test_compare_attempts_pairs_seeds_and_counts_discordant_ones(tmp_path):
     finally:
         sys.path.remove("scripts")
     assert sign_test(0, 5) == pytest.approx(2 / 32) and sign_test(3, 3) == 1.0 and sign_test(0, 0) == 1.0
+
+
+def test_state_confidence_coverage_counts_kept_points():
+    """scripts/state_confidence.py's coverage: the share kept and the accuracy of the kept points at
+    each threshold, hand-counted; mismatched shapes are named."""
+    sys_path = "scripts"
+    import sys
+
+    sys.path.insert(0, sys_path)
+    try:
+        from state_confidence import coverage
+    finally:
+        sys.path.remove(sys_path)
+    prob = np.array([[0.9, 0.1], [0.6, 0.4], [0.3, 0.7], [0.55, 0.45]])
+    true = np.array([0, 1, 1, 0])           # right, wrong, right, right
+    rows = coverage(prob, true, (0.0, 0.6, 0.8, 0.99))
+    assert rows[0] == (0.0, 1.0, 0.75)
+    assert rows[1] == (0.6, 0.75, pytest.approx(2 / 3))
+    assert rows[2] == (0.8, 0.25, 1.0) and rows[3] == (0.99, 0.0, None)
+    with pytest.raises(ValueError, match="must be"):
+        coverage(prob, true[:3])
