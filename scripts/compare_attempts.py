@@ -46,15 +46,12 @@ def _arrays(pairs):
             g(1, "correct_steps"), g(1, "classified_steps"))
 
 
-def step_diff(groups, boot: int, seed: int) -> tuple[float, float, float]:
-    """Per-step rate new - base (points), pooled over groups, with a seed-resampled 95 % interval."""
-    arrs = [_arrays(p) for p in groups]
-    rate = lambda ok, n: ok.sum() / max(n.sum(), 1)
-
+def step_diff(arrs, boot: int, seed: int) -> tuple[float, float, float]:
+    """Per-step rate new - base (points), pooled over the groups' _arrays, with a 95 % interval
+    that resamples each group's seeds."""
     def diff(idx):
-        sel = [tuple(x[i] for x in a) for a, i in zip(arrs, idx)]
-        cat = [np.concatenate([s[j] for s in sel]) for j in range(6)]
-        return 100 * (rate(cat[4], cat[5]) - rate(cat[2], cat[3]))
+        ok_b, n_b, ok_n, n_n = (sum(a[j][i].sum() for a, i in zip(arrs, idx)) for j in (2, 3, 4, 5))
+        return 100 * (ok_n / max(n_n, 1) - ok_b / max(n_b, 1))
 
     d = diff([np.arange(len(a[0])) for a in arrs])
     if boot <= 0:
@@ -75,7 +72,7 @@ def table(groups: dict, boot: int, seed: int) -> str:
         ua, ub = cat[0], cat[1]
         only_a, only_b = int(((ua == 1) & (ub == 0)).sum()), int(((ua == 0) & (ub == 1)).sum())
         pa, pb = cat[2].sum() / max(cat[3].sum(), 1), cat[4].sum() / max(cat[5].sum(), 1)
-        d, lo, hi = step_diff(pair_lists, boot, seed)
+        d, lo, hi = step_diff(arr, boot, seed)
         lines.append(f"{name:13} | {len(ua):5} | {ua.sum():4} / {ub.sum():<4}         | {only_a} / {only_b} "
                      f"(p {sign_test(only_a, only_b):.2f}) | {100 * pa:5.1f} % ({cat[2].sum()}/{cat[3].sum()}) / "
                      f"{100 * pb:5.1f} % ({cat[4].sum()}/{cat[5].sum()}) | {d:+5.1f} "
