@@ -387,6 +387,25 @@ def _attempt_record(cloth, seed, unfolded, fp):
             "hidden_seen": False, "fingerprint": fp}
 
 
+def test_summary_splits_steps_into_the_acted_point_and_the_other():
+    """Per step, the lateral point whose reading chose the action is scored apart from the other
+    one; a step with no side (a regrasp) counts in neither, an unjudged point in neither."""
+    def step(side, pred, true):
+        judged = [s for s in ("left", "right") if true[s] != 4]
+        return {"phase": "analyse", "action": "grasp", "side": side, "pred": pred, "true": true, "judged": judged,
+                "correct": all(pred[s] == true[s] for s in judged)}
+
+    rec = _attempt_record("c", 1, True, "fp")
+    rec["steps"] = [step("left", {"left": 0, "right": 4}, {"left": 0, "right": 2}),   # acted right, other wrong
+                    step("right", {"left": 1, "right": 3}, {"left": 1, "right": 1}),  # acted wrong, other right
+                    step("left", {"left": 0, "right": 2}, {"left": 0, "right": 4}),   # the other is not judged
+                    step(None, {"left": 0, "right": 0}, {"left": 0, "right": 1})]     # no side: neither
+    s = summarise([rec])["c/own"]
+    assert (s["acted_correct"], s["acted_judged"]) == (2, 3)
+    assert (s["other_correct"], s["other_judged"]) == (1, 2)
+    assert (s["points_correct"], s["points_judged"]) == (4, 7)   # the sideless step adds 1 of 2
+
+
 def test_report_merges_runs_counting_each_seed_once(tmp_path, capsys):
     """python -m unfolding.report: a cache holds the lines of older runs beside the new ones and
     two folders may share seeds; each (cloth, method, seed) counts once (the last line), a

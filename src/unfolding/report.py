@@ -36,10 +36,16 @@ def summarise(results: list) -> dict:
         st_n = sum(r["classified_steps"] for r in rs)
         st_k = sum(r["correct_steps"] for r in rs)
         conf = np.zeros((len(STATE_NAMES),) * 2, int)
+        # the lateral point whose reading chose the step's action, and the other one
+        acted, other = [0, 0], [0, 0]
         for r in rs:
             for s in r["steps"]:
                 for side in s.get("judged", []):
                     conf[s["true"][side], s["pred"][side]] += 1
+                    if s.get("side") is not None:
+                        c = acted if side == s["side"] else other
+                        c[0] += int(s["pred"][side] == s["true"][side])
+                        c[1] += 1
         hidden = [r for r in rs if r["hidden_seen"]]
         matrix = {"both_ok": sum(r["correct_all_steps"] and r["unfolded"] for r in rs),
                   "classif_x_unfold_ok": sum((not r["correct_all_steps"]) and r["unfolded"] for r in rs),
@@ -51,6 +57,8 @@ def summarise(results: list) -> dict:
             "steps_judged": st_n, "steps_correct": st_k, "step_accuracy": wilson(st_k, st_n),
             "points_judged": int(conf.sum()), "points_correct": int(np.trace(conf)),
             "point_accuracy": wilson(int(np.trace(conf)), int(conf.sum())),
+            "acted_correct": acted[0], "acted_judged": acted[1],
+            "other_correct": other[0], "other_judged": other[1],
             "actions_mean": float(np.mean([r["actions"] for r in rs])) if rs else float("nan"),
             "actions_max": int(max(r["actions"] for r in rs)) if rs else 0,
             "hidden_attempts": len(hidden), "hidden_unfolded": sum(r["unfolded"] for r in hidden),
@@ -94,6 +102,11 @@ def tables(summary: dict, cfg) -> str:
     L.append("per lateral point (a step above is correct only when both judged points are):")
     for k, s in summary.items():
         L.append(f"  {k}: {fmt_rate(s['points_correct'], s['points_judged'])}")
+    L.append("")
+    L.append("per step, the lateral point whose reading chose the action, and the other one:")
+    for k, s in summary.items():
+        L.append(f"  {k}: acted on {fmt_rate(s['acted_correct'], s['acted_judged'])}, "
+                 f"other {fmt_rate(s['other_correct'], s['other_judged'])}")
     L.append("")
     L.append("corner-state confusion over judged lateral points (rows true, columns predicted: "
              + ", ".join(f"{i}={n}" for i, n in enumerate(STATE_NAMES)) + ")")
