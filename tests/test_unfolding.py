@@ -274,6 +274,43 @@ def test_a_doubtful_hidden_reading_with_backward_runner_up_is_read_as_backward(w
     assert read_state([0.6, 0.4, 0, 0, 0], 0.55)[0] == REAL_CORNER and read_state([0, 0.4, 0, 0.6, 0])[0] == 3
 
 
+def test_an_unsure_reading_is_looked_at_again_after_a_rotate(world, eval_cfg):
+    """policy.look_again.min_p: a reading to act on below min_p turns the towel (a Rotate, counted
+    against max_rotations) instead of a grasp; once the Rotates are used up it is acted on; a
+    confident reading at the other point is acted on first; null acts at once."""
+    class Fixed:
+        def __init__(self, left, right):
+            self.p = {"left": np.array([left, 1 - left, 0, 0, 0], np.float32),
+                      "right": np.array([right, 1 - right, 0, 0, 0], np.float32)}
+
+        def probabilities(self, depth, z, rows, cols, prob, a):
+            return self.p
+
+    w, cfg = world
+    obs, edges, _, _ = _frame(w, cfg, _diamond(w))
+    gamma = cfg["world"]["labels"]["gamma"]
+    base = dict(eval_cfg["policy"], pattern="learned", locator=dict(eval_cfg["policy"]["locator"], states=[]))
+    assert base["look_again"]["min_p"] is None               # off by default
+    on = dict(base, look_again={"min_p": 0.8})
+    d = FoldingPolicy(base, gamma, state_model=Fixed(0.6, 0.6)).act(obs, edges)
+    assert d.name == "grasp", d.note                          # null: the unsure reading is acted on
+    pol = FoldingPolicy(on, gamma, state_model=Fixed(0.6, 0.6))
+    for k in range(int(on["max_rotations"])):
+        d = pol.act(obs, edges)
+        assert d.name == "rotate" and "0.60 < look_again.min_p" in d.note, d.note
+        assert pol.rotations == k + 1
+    d = pol.act(obs, edges)
+    assert d.name == "grasp", d.note                          # no Rotate left: act on it
+    for left, right, side in ((0.6, 0.95, "right"), (0.95, 0.6, "left")):
+        d = FoldingPolicy(on, gamma, state_model=Fixed(left, right)).act(obs, edges)
+        assert (d.name, d.side) == ("grasp", side), d.note    # the confident point goes first
+    d = FoldingPolicy(on, gamma, state_model=Fixed(0.85, 0.9)).act(obs, edges)
+    assert d.name == "grasp", d.note                          # both at least min_p
+    for bad in (0.0, 1.5, "high"):
+        with pytest.raises(ValueError, match="look_again.min_p"):
+            FoldingPolicy(dict(base, look_again={"min_p": bad}), gamma)
+
+
 @pytest.mark.parametrize("max_rejects", [2, None])
 def test_rejected_spreads_lead_to_a_regrasp_after_max_rejects(world, eval_cfg, max_rejects):
     """A spread the after-Unfold check rejects restarts with a Shake; after verify.max_rejects

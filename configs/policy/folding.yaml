@@ -93,6 +93,15 @@ follow:
                          # (docs/follow_edge_instead_train.txt). Every path there lay on the outline, so
                          # the share was not tuned: 0.5 = mostly along the outline
   outline_instead: regrasp  # regrasp (the lowest point, once per attempt) | rotate (while max_rotations allows)
+look_again:              # (pattern: learned; this project's addition) a reading to act on whose P(state)
+                         # is below min_p is not acted on while Rotates remain (max_rotations, shared
+                         # with the backward folds' Rotates): the presenting hand turns by rotate_deg
+                         # and the new frame is read; a confident reading to act on at the other
+                         # lateral point goes first. null = act on every reading. On the training
+                         # towel's held-out points (data/heldout_train_s2, scripts/state_confidence.py)
+                         # the release's classifier is right on 49.5 % of the points it reads at
+                         # P 0.6-0.7, 66.6 % at 0.7-0.8, 76.5 % at 0.8-0.9, 98.0 % at >= 0.9
+  min_p: null
 spread:
   min_distance: 0.1      # m: the free hand is moved at least this far from the presenting hand
 tension:                 # after Unfold (this project's addition): pull the free hand outward while

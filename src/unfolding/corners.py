@@ -34,6 +34,7 @@ class Lateral:
     corner: tuple | None = None   # (col, row): the real corner to grasp (real / forward visible)
     path: list | None = None      # [(col, row), ...]: the physical edge to follow (forward hidden)
     reason: str = ""
+    p: float | None = None        # the learned corner-state classifier's P(state) (pattern: learned)
 
     @property
     def state_name(self) -> str:

@@ -223,6 +223,9 @@ class FoldingPolicy:
                              f"{cfg['follow']['outline_instead']!r}")
         if cfg["follow"].get("then", "spread") not in ("spread", "look"):
             raise ValueError(f"policy.follow.then must be spread or look, got {cfg['follow']['then']!r}")
+        la = cfg["look_again"]["min_p"]
+        if la is not None and not (isinstance(la, (int, float)) and 0.0 < float(la) <= 1.0):
+            raise ValueError(f"policy.look_again.min_p must be null or a probability in (0, 1], got {la!r}")
         span_symmetry(1.0, 1.0, cfg["verify"].get("span_ref_m"))     # a bad span_ref_m fails here, not at the first Unfold
         self.state_model = state_model
         self.locator = locator
@@ -387,11 +390,16 @@ class FoldingPolicy:
         act = lambda l: l.state in ACTIONABLE and getattr(l, "actionable", True)
         # (a forward fold the learned pattern names but with nothing found to act on ranks as unknown)
         rank = lambda l: PRIORITY.index(l.state if act(l) or l.state not in ACTIONABLE else UNKNOWN)
-        cand.sort(key=lambda l: (not act(l), l.side == self.avoid_side, rank(l), -abs(l.pixel[0] - gx)))
+        # (look_again) a confident reading to act on comes before an unsure one
+        cand.sort(key=lambda l: (not act(l), self._unsure(l), l.side == self.avoid_side, rank(l),
+                                 -abs(l.pixel[0] - gx)))
         best = cand[0]
         if not act(best) and best.state in ACTIONABLE:
             self.rotations = 0
             return self._shake(obs, n_path, "analyse", a, best, best.reason)
+        if act(best) and self._unsure(best) and self.rotations < int(self.cfg["max_rotations"]):
+            return self._rotate(a, best, n_path, best.reason + f"; p {best.p:.2f} < look_again.min_p: "
+                                "rotate and look again")
         g = self.cfg["grasp"]
         if self.misses >= int(g["max_misses"]):
             self.misses = 0
@@ -425,6 +433,13 @@ class FoldingPolicy:
             return self._rotate(a, best, n_path, best.reason)
         self.rotations = 0
         return self._shake(obs, n_path, "analyse", a, best, best.reason or "no pattern")
+
+    def _unsure(self, lat) -> bool:
+        """(policy.look_again.min_p) lat's learned reading is one to act on, but less probable than
+        min_p: a wrong grasp costs a release, a retreat and a new look, a Rotate one action and a
+        new view of the same two lateral points."""
+        lim = self.cfg["look_again"]["min_p"]
+        return lim is not None and lat.p is not None and lat.state in ACTIONABLE and lat.p < float(lim)
 
     def _rotate(self, a: dict, lat, n_path: int, note: str) -> Decision:
         """Rotate the presenting hand by rotate_deg, for lateral point lat (counted: max_rotations)."""
@@ -482,7 +497,7 @@ class FoldingPolicy:
             state, doubt = read_state(p, min_hidden)
             corner, path, where = self.target(a, lat, state, found.get(side) if state in use else None)
             geo = lat.state_name
-            lat.state, lat.corner, lat.path = state, corner, path
+            lat.state, lat.corner, lat.path, lat.p = state, corner, path, float(p[state])
             lat.actionable = not (state in (REAL_CORNER, FORWARD_VISIBLE) and corner is None) and \
                 not (state == FORWARD_HIDDEN and not path)
             lat.reason = (f"learned: {lat.state_name} (p {float(p[state]):.2f}; geometric: {geo})"
