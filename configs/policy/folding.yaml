@@ -100,7 +100,9 @@ look_again:              # (pattern: learned; this project's addition) a reading
                          # lateral point goes first. null = act on every reading. On the training
                          # towel's held-out points (data/heldout_train_s2, scripts/state_confidence.py)
                          # the release's classifier is right on 49.5 % of the points it reads at
-                         # P 0.6-0.7, 66.6 % at 0.7-0.8, 76.5 % at 0.8-0.9, 98.0 % at >= 0.9
+                         # P 0.6-0.7, 66.6 % at 0.7-0.8, 76.5 % at 0.8-0.9, 98.0 % at >= 0.9. Tried at
+                         # 0.8 on seeds 100060-100089 of a-d: 112/120 unfolded as without, per step
+                         # +2.6 [-0.1, +5.5] points, b 2 fewer; not adopted (docs/look_again_p30.txt)
   min_p: null
 spread:
   min_distance: 0.1      # m: the free hand is moved at least this far from the presenting hand
