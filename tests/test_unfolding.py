@@ -424,6 +424,23 @@ def _attempt_record(cloth, seed, unfolded, fp):
             "hidden_seen": False, "fingerprint": fp}
 
 
+def test_step_record_keeps_where_each_point_sits_in_the_state_rule():
+    """An analysed step records each lateral point's reference corner, g and distance to the
+    diagonal corner (None where the rule stopped before it: no NaN in the JSON)."""
+    from unfolding.corners import Lateral
+    from unfolding.episodes import step_record
+    from unfolding.policy import Decision
+
+    a = {"left": Lateral("left", (1, 2), state=REAL_CORNER), "right": Lateral("right", (9, 2), state=4)}
+    gt = {"left": {"state": REAL_CORNER, "corner": 1, "g": 0.01234567, "diag_m": 0.34},
+          "right": {"state": 4, "corner": -1, "g": float("nan")}}      # held point not a corner
+    rec = step_record(Decision(None, "grasp", "analyse", a, "left"), {"ground_truth": gt})
+    assert rec["ref"] == {"left": {"corner": 1, "g": 0.0123, "diag_m": 0.34},
+                          "right": {"corner": -1, "g": None, "diag_m": None}}
+    assert rec["judged"] == ["left"] and rec["correct"] is True
+    json.loads(json.dumps(rec, allow_nan=False))
+
+
 def test_summary_splits_steps_into_the_acted_point_and_the_other():
     """Per step, the lateral point whose reading chose the action is scored apart from the other
     one; a step with no side (a regrasp) counts in neither, an unjudged point in neither."""

@@ -196,6 +196,9 @@ def test_state_rule_on_a_flat_diamond(world):
     gt = _state(w, _diamond(w), cfg)
     assert gt["held_corner"] == 2
     assert gt["left"]["state"] == REAL_CORNER and gt["right"]["state"] == REAL_CORNER
+    # each lateral corner is a whole side from the corner diagonal to the held one
+    c = w.scene.cloth
+    assert sorted([gt["left"]["diag_m"], gt["right"]["diag_m"]]) == pytest.approx(sorted([c.width, c.height]), abs=1e-6)
 
 
 @pytest.mark.parametrize("dy,expect", [(0.02, BACKWARD), (-0.02, FORWARD_VISIBLE)])

@@ -29,7 +29,12 @@ def step_record(decision, info) -> dict:
         pred = {s: int(decision.analysis[s].state) for s in ("left", "right")}
         true = {s: int(gt[s]["state"]) for s in ("left", "right")}
         judged = [s for s in ("left", "right") if true[s] != UNKNOWN]
-        rec.update(pred=pred, true=true, judged=judged,
+        num = lambda v: None if v is None or not np.isfinite(v) else round(float(v), 4)
+        # where each point sits in the state rule: its reference corner, the material distance g to
+        # it, and to the corner diagonal to the held one (m; null where the rule stopped earlier)
+        ref = {s: {"corner": int(gt[s]["corner"]), "g": num(gt[s]["g"]), "diag_m": num(gt[s].get("diag_m"))}
+               for s in ("left", "right")}
+        rec.update(pred=pred, true=true, judged=judged, ref=ref,
                    correct=(all(pred[s] == true[s] for s in judged) if judged else None))
     return rec
 
