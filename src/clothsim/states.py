@@ -55,7 +55,7 @@ def lateral_states(scene, held_by_holder: np.ndarray, K, T_wc, depth_true, cfg) 
             continue
         gd = lambda c: float(np.linalg.norm(mat[scene.corners[c]] - mat[v]))
         rec["diag_m"] = gd((hc + 2) % 4)   # to the corner diagonal to the held one (rule 2's other end)
-        if min(gd(hc), gd((hc + 2) % 4)) <= cfg["corner_tol"]:
+        if min(gd(hc), rec["diag_m"]) <= cfg["corner_tol"]:
             continue
         cands = [(hc + 1) % 4, (hc + 3) % 4]
         gs = [gd(c) for c in cands]
