@@ -500,7 +500,7 @@ class FoldingPolicy:
             lat.state, lat.corner, lat.path, lat.p = state, corner, path, float(p[state])
             lat.actionable = not (state in (REAL_CORNER, FORWARD_VISIBLE) and corner is None) and \
                 not (state == FORWARD_HIDDEN and not path)
-            lat.reason = (f"learned: {lat.state_name} (p {float(p[state]):.2f}; geometric: {geo})"
+            lat.reason = (f"learned: {lat.state_name} (p {lat.p:.2f}; geometric: {geo})"
                           + (f"; {where}" if where else "") + doubt)
 
     def target(self, a: dict, lat, state: int, found=None) -> tuple:
