@@ -13,7 +13,7 @@ from clothsim.edges import edge_set
 from clothsim.env import ACTIONS
 from clothsim.params import cloth_params
 from clothsim.scoring import outcome
-from clothsim.states import BACKWARD, FORWARD_VISIBLE, REAL_CORNER
+from clothsim.states import BACKWARD, FORWARD_HIDDEN, FORWARD_VISIBLE, REAL_CORNER
 from clothsim.world import HOLDER, World
 from unfolding.controller import Controller, OracleController, check_observation
 from unfolding.corners import analyse, lowest_point
@@ -291,7 +291,7 @@ def test_an_unsure_reading_is_looked_at_again_after_a_rotate(world, eval_cfg):
     gamma = cfg["world"]["labels"]["gamma"]
     base = dict(eval_cfg["policy"], pattern="learned", locator=dict(eval_cfg["policy"]["locator"], states=[]))
     assert base["look_again"]["min_p"] is None               # off by default
-    on = dict(base, look_again={"min_p": 0.8})
+    on = dict(base, look_again={"min_p": 0.8, "rank": "confidence"})
     d = FoldingPolicy(base, gamma, state_model=Fixed(0.6, 0.6)).act(obs, edges)
     assert d.name == "grasp", d.note                          # null: the unsure reading is acted on
     pol = FoldingPolicy(on, gamma, state_model=Fixed(0.6, 0.6))
@@ -308,7 +308,50 @@ def test_an_unsure_reading_is_looked_at_again_after_a_rotate(world, eval_cfg):
     assert d.name == "grasp", d.note                          # both at least min_p
     for bad in (0.0, 1.5, "high"):
         with pytest.raises(ValueError, match="look_again.min_p"):
-            FoldingPolicy(dict(base, look_again={"min_p": bad}), gamma)
+            FoldingPolicy(dict(base, look_again={"min_p": bad, "rank": "confidence"}), gamma)
+    with pytest.raises(ValueError, match="look_again.rank must be confidence or action, got 'p'"):
+        FoldingPolicy(dict(base, look_again={"min_p": 0.8, "rank": "p"}), gamma)
+
+
+def test_look_again_rank_action_keeps_a_corner_to_grasp_before_a_confident_hidden_reading(world, eval_cfg):
+    """policy.look_again.rank: with "confidence" a confident hidden reading (a Follow-Edge) goes
+    before an unsure real corner; with "action" the corner still ranks first, so the towel turns
+    and is looked at again; between two corners to grasp, the confident one goes first either way.
+    (A learned visible reading needs a fold to grasp behind, which the flat diamond lacks.)"""
+    def probs(state, p):
+        v = np.full(5, (1 - p) / 4, np.float32)
+        v[state] = p
+        return v
+
+    class Fixed:
+        def __init__(self, left, right):
+            self.p = {"left": probs(*left), "right": probs(*right)}
+
+        def probabilities(self, depth, z, rows, cols, prob, a):
+            return self.p
+
+    w, cfg = world
+    obs, edges, _, _ = _frame(w, cfg, _diamond(w))
+    gamma = cfg["world"]["labels"]["gamma"]
+    base = dict(eval_cfg["policy"], pattern="learned", locator=dict(eval_cfg["policy"]["locator"], states=[]))
+    assert base["look_again"]["rank"] == "confidence"          # as tried at 0.8
+    conf = dict(base, look_again={"min_p": 0.8, "rank": "confidence"})
+    act = dict(base, look_again={"min_p": 0.8, "rank": "action"})
+    for left, right, unsure in (((REAL_CORNER, 0.6), (FORWARD_HIDDEN, 0.95), "left"),
+                                ((FORWARD_HIDDEN, 0.95), (REAL_CORNER, 0.6), "right")):
+        d = FoldingPolicy(conf, gamma, state_model=Fixed(left, right)).act(obs, edges)
+        assert d.name == "follow_edge" and d.side != unsure, d.note
+        d = FoldingPolicy(act, gamma, state_model=Fixed(left, right)).act(obs, edges)
+        assert (d.name, d.side) == ("rotate", unsure) and "look_again.min_p" in d.note, d.note
+    # two corners to grasp: the confident one goes first under either rank
+    for cfg_ in (conf, act):
+        d = FoldingPolicy(cfg_, gamma, state_model=Fixed((REAL_CORNER, 0.6), (REAL_CORNER, 0.95))).act(obs, edges)
+        assert (d.name, d.side) == ("grasp", "right"), d.note
+    # min_p null: the two ranks act alike (the pattern's priority alone)
+    for rank in ("confidence", "action"):
+        off = dict(base, look_again={"min_p": None, "rank": rank})
+        d = FoldingPolicy(off, gamma, state_model=Fixed((REAL_CORNER, 0.6), (FORWARD_HIDDEN, 0.95))).act(obs, edges)
+        assert (d.name, d.side) == ("grasp", "left"), d.note
 
 
 @pytest.mark.parametrize("max_rejects", [2, None])

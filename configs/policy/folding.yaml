@@ -104,6 +104,11 @@ look_again:              # (pattern: learned; this project's addition) a reading
                          # 0.8 on seeds 100060-100089 of a-d: 112/120 unfolded as without, per step
                          # +2.6 [-0.1, +5.5] points, b 2 fewer; not adopted (docs/look_again_p30.txt)
   min_p: null
+  rank: confidence       # where an unsure reading ranks against the other lateral point's: confidence =
+                         # after every confident reading to act on (tried at 0.8 above); action = only
+                         # after a confident one that leads to the same action (a grasp of a real or
+                         # visible corner, or a Follow-Edge), so a hidden reading never goes before a
+                         # corner to grasp for being confident (b's 2 attempts lost at 0.8 did)
 spread:
   min_distance: 0.1      # m: the free hand is moved at least this far from the presenting hand
 tension:                 # after Unfold (this project's addition): pull the free hand outward while

@@ -226,6 +226,8 @@ class FoldingPolicy:
         la = cfg["look_again"]["min_p"]
         if la is not None and not (isinstance(la, (int, float)) and 0.0 < float(la) <= 1.0):
             raise ValueError(f"policy.look_again.min_p must be null or a probability in (0, 1], got {la!r}")
+        if cfg["look_again"]["rank"] not in ("confidence", "action"):
+            raise ValueError(f"policy.look_again.rank must be confidence or action, got {cfg['look_again']['rank']!r}")
         span_symmetry(1.0, 1.0, cfg["verify"].get("span_ref_m"))     # a bad span_ref_m fails here, not at the first Unfold
         self.state_model = state_model
         self.locator = locator
@@ -390,9 +392,15 @@ class FoldingPolicy:
         act = lambda l: l.state in ACTIONABLE and getattr(l, "actionable", True)
         # (a forward fold the learned pattern names but with nothing found to act on ranks as unknown)
         rank = lambda l: PRIORITY.index(l.state if act(l) or l.state not in ACTIONABLE else UNKNOWN)
-        # (look_again) a confident reading to act on comes before an unsure one
-        cand.sort(key=lambda l: (not act(l), self._unsure(l), l.side == self.avoid_side, rank(l),
-                                 -abs(l.pixel[0] - gx)))
+        # (look_again) a confident reading to act on comes before an unsure one: before everything
+        # else but the side to act on (rank "confidence"), or only between points whose readings
+        # lead to the same action, a grasp or a Follow-Edge (rank "action")
+        if self.cfg["look_again"]["rank"] == "confidence":
+            key = lambda l: (not act(l), self._unsure(l), l.side == self.avoid_side, rank(l))
+        else:
+            key = lambda l: (not act(l), l.side == self.avoid_side, rank(l) > PRIORITY.index(FORWARD_VISIBLE),
+                             self._unsure(l), rank(l))
+        cand.sort(key=lambda l: key(l) + (-abs(l.pixel[0] - gx),))
         best = cand[0]
         if not act(best) and best.state in ACTIONABLE:
             self.rotations = 0
