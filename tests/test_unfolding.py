@@ -1348,3 +1348,42 @@ def test_state_confidence_coverage_counts_kept_points():
     assert rows[2] == (0.8, 0.25, 1.0) and rows[3] == (0.99, 0.0, None)
     with pytest.raises(ValueError, match="must be"):
         coverage(prob, true[:3])
+
+
+def test_rule_margins_bins_points_by_their_distance_to_the_state_rule(tmp_path):
+    """scripts/rule_margins.py: each judged point's margin is its nearest distance to corner_tol
+    (via diag_m or g) or to max_fold of the diagonal; unjudged points and steps without ref are
+    left out; the acted-on point is told apart."""
+    import subprocess
+    import sys
+
+    def step(side, true, pred, ref, judged=("left", "right")):
+        return {"phase": "analyse", "action": "grasp", "side": side, "true": true, "pred": pred,
+                "judged": list(judged), "ref": ref}
+
+    # cloth a: 0.54 x 0.36 m, diagonal 0.649 m, max_fold 0.6 -> 0.389 m; corner_tol 0.04 m
+    steps = [step("left", {"left": 0, "right": 2}, {"left": 0, "right": 4},
+                  {"left": {"corner": 0, "g": 0.0, "diag_m": 0.36},       # |0 - 0.04| = 4 cm: 2-5 cm
+                   "right": {"corner": 1, "g": 0.30, "diag_m": 0.05}}),   # |0.05 - 0.04| = 1 cm: 0-2 cm
+             step("right", {"left": 1, "right": 2}, {"left": 1, "right": 2},
+                  {"left": {"corner": 3, "g": 0.37, "diag_m": 0.30},      # |0.389 - 0.37| = 1.9 cm: 0-2 cm
+                   "right": {"corner": 1, "g": 0.20, "diag_m": 0.20}}),   # 16 cm: >= 10 cm
+             step("left", {"left": 4, "right": 3}, {"left": 4, "right": 1},
+                  {"left": {"corner": -1, "g": None, "diag_m": 0.01},
+                   "right": {"corner": 1, "g": 0.12, "diag_m": None}}, judged=("right",)),   # 8 cm: 5-10 cm
+             {"phase": "analyse", "action": "shake", "side": None, "true": {"left": 2}, "pred": {"left": 1},
+              "judged": ["left"]}]                                        # no ref: left out
+    f = tmp_path / "attempts.jsonl"
+    f.write_text(json.dumps({"cloth": "a", "method": "own", "seed": 1, "steps": steps}) + "\n")
+    r = subprocess.run([sys.executable, "scripts/rule_margins.py", str(f)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "1 attempts, 5 judged lateral points" in r.stdout
+    rows = {ln.split(" | ")[0]: ln.split(" | ")[1:] for ln in r.stdout.split("## all cloths")[1].splitlines()[2:]}
+    assert rows["0-2 cm"][:4] == ["2", "1/2 (50.0 %)", "-", "1/2"]
+    assert rows["0-2 cm"][4] == "forward_visible -> unknown 1"
+    assert rows["2-5 cm"][:4] == ["1", "1/1 (100.0 %)", "1/1", "-"]
+    assert rows["5-10 cm"][:4] == ["1", "0/1 (0.0 %)", "-", "0/1"]
+    assert rows[">= 10 cm"][:4] == ["1", "1/1 (100.0 %)", "1/1", "-"]
+    bad = subprocess.run([sys.executable, "scripts/rule_margins.py", str(tmp_path / "none.jsonl")],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "none.jsonl: no such attempts file" in bad.stderr
