@@ -1,7 +1,7 @@
 """Two closed-loop runs on the same seeds, compared paired: per cloth and pooled, the unfolding
 counts with the seeds that differ (an exact two-sided sign test over them) and corner
 classification per step, with a 95 % interval of the difference that resamples seeds (within
-each cloth, so the pooled row keeps the cloths' weights). The steps of one attempt follow each
+each cloth, so a pooled row keeps the cloths' weights; one pooled row per method). The steps of one attempt follow each
 other, so they are not independent: the attempt is the unit that is resampled.
 
     python scripts/compare_attempts.py docs/attempts_fresh60_abcd.csv docs/attempts_state_recipe_p60.csv
@@ -80,8 +80,10 @@ def table(groups: dict, boot: int, seed: int) -> str:
 
     for (cloth, method), p in groups.items():
         row(f"{cloth:5} {method}", [p])
-    if len(groups) > 1:
-        row("pooled", list(groups.values()))
+    for method in sorted({m for _, m in groups}):    # pooled over cloths, each method apart
+        sel = [p for (_, m), p in groups.items() if m == method]
+        if len(sel) > 1:
+            row(f"pooled {method}", sel)
     return "\n".join(lines)
 
 

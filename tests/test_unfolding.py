@@ -1321,6 +1321,16 @@ def test_compare_attempts_pairs_seeds_and_counts_discordant_ones(tmp_path):
     assert r.returncode == 0 and "|     2 |    1 / 2 " in r.stdout and "| 0 / 1 (p 1.00) |" in r.stdout, r.stdout
     r = run(base, new, "--seeds", "7-9")
     assert r.returncode == 2 and "among --seeds 7-9" in r.stderr, r.stderr
+    # two cloths of own and one of oracle: one pooled row for own, none mixing in the oracle
+    two, two_new = tmp_path / "two.csv", tmp_path / "two_new.csv"
+    rows = [("a", "own", 1, 1, 1, 1), ("b", "own", 1, 1, 2, 1), ("b", "oracle", 1, 0, 2, 2)]
+    two.write_text(head + "".join(f"{c},{m},{s},{u},1.0,0 1,0,{n},{k},5,1,,x\n" for c, m, s, u, n, k in rows))
+    two_new.write_text(head + "".join(f"{c},{m},{s},1,1.0,0 1,0,{n},{n},5,1,,x\n" for c, m, s, u, n, k in rows))
+    r = run(two, two_new, "--bootstrap", 0)
+    assert r.returncode == 0, r.stderr
+    pooled = [ln for ln in r.stdout.splitlines() if ln.startswith("pooled")]
+    assert len(pooled) == 1 and pooled[0].startswith("pooled own") and "|     2 |    2 / 2 " in pooled[0], r.stdout
+    assert "66.7 % (2/3) / 100.0 % (3/3)" in pooled[0], pooled[0]
     sys.path.insert(0, "scripts")
     try:
         from compare_attempts import sign_test
