@@ -108,7 +108,9 @@ look_again:              # (pattern: learned; this project's addition) a reading
                          # after every confident reading to act on (tried at 0.8 above); action = only
                          # after a confident one that leads to the same action (a grasp of a real or
                          # visible corner, or a Follow-Edge), so a hidden reading never goes before a
-                         # corner to grasp for being confident (b's 2 attempts lost at 0.8 did)
+                         # corner to grasp for being confident (b's 2 attempts lost at 0.8 did).
+                         # Tried, 0.8 with action, on seeds 100090-100119 of a-d: 118/120 unfolded
+                         # as without, per step -2.3 [-4.9, +0.4]; not adopted (docs/look_again_rank_p30.txt)
 spread:
   min_distance: 0.1      # m: the free hand is moved at least this far from the presenting hand
 tension:                 # after Unfold (this project's addition): pull the free hand outward while
