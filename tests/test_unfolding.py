@@ -294,6 +294,8 @@ def test_an_unsure_reading_is_looked_at_again_after_a_rotate(world, eval_cfg):
     on = dict(base, look_again={"min_p": 0.8, "rank": "confidence"})
     d = FoldingPolicy(base, gamma, state_model=Fixed(0.6, 0.6)).act(obs, edges)
     assert d.name == "grasp", d.note                          # null: the unsure reading is acted on
+    assert d.analysis["left"].probs == [0.6, 0.4, 0.0, 0.0, 0.0]        # kept for the step records
+    assert d.analysis["left"].geometric == REAL_CORNER and "geometric: real_corner" in d.note
     pol = FoldingPolicy(on, gamma, state_model=Fixed(0.6, 0.6))
     for k in range(int(on["max_rotations"])):
         d = pol.act(obs, edges)
@@ -469,7 +471,8 @@ def _attempt_record(cloth, seed, unfolded, fp):
 
 def test_step_record_keeps_where_each_point_sits_in_the_state_rule():
     """An analysed step records each lateral point's reference corner, g and distance to the
-    diagonal corner (None where the rule stopped before it: no NaN in the JSON)."""
+    diagonal corner (None where the rule stopped before it: no NaN in the JSON); with the learned
+    pattern, also both points' state probabilities and the geometric reading they replaced."""
     from unfolding.corners import Lateral
     from unfolding.episodes import step_record
     from unfolding.policy import Decision
@@ -481,6 +484,13 @@ def test_step_record_keeps_where_each_point_sits_in_the_state_rule():
     assert rec["ref"] == {"left": {"corner": 1, "g": 0.0123, "diag_m": 0.34},
                           "right": {"corner": -1, "g": None, "diag_m": None}}
     assert rec["judged"] == ["left"] and rec["correct"] is True
+    assert "probs" not in rec and "geometric" not in rec       # the geometric pattern: no probabilities
+    json.loads(json.dumps(rec, allow_nan=False))
+    for s, st in (("left", REAL_CORNER), ("right", 4)):     # the learned pattern: both points' outputs
+        a[s].probs, a[s].geometric = [0.7, 0.1, 0.1, 0.05, 0.05] if s == "left" else [0, 0, 0, 0, 1.0], BACKWARD
+    rec = step_record(Decision(None, "grasp", "analyse", a, "left"), {"ground_truth": gt})
+    assert rec["probs"] == {"left": [0.7, 0.1, 0.1, 0.05, 0.05], "right": [0, 0, 0, 0, 1.0]}
+    assert rec["geometric"] == {"left": BACKWARD, "right": BACKWARD}
     json.loads(json.dumps(rec, allow_nan=False))
 
 

@@ -35,6 +35,8 @@ class Lateral:
     path: list | None = None      # [(col, row), ...]: the physical edge to follow (forward hidden)
     reason: str = ""
     p: float | None = None        # the learned corner-state classifier's P(state) (pattern: learned)
+    probs: list | None = None     # (pattern: learned) its probabilities of the 5 states, for the records
+    geometric: int | None = None  # (pattern: learned) the geometric pattern's state it replaced
 
     @property
     def state_name(self) -> str:

@@ -36,6 +36,10 @@ def step_record(decision, info) -> dict:
                for s in ("left", "right")}
         rec.update(pred=pred, true=true, judged=judged, ref=ref,
                    correct=(all(pred[s] == true[s] for s in judged) if judged else None))
+        if all(decision.analysis[s].probs is not None for s in ("left", "right")):
+            # (pattern: learned) what rules on the classifier's output could be chosen from offline
+            rec["probs"] = {s: decision.analysis[s].probs for s in ("left", "right")}
+            rec["geometric"] = {s: int(decision.analysis[s].geometric) for s in ("left", "right")}
     return rec
 
 

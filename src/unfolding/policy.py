@@ -505,6 +505,7 @@ class FoldingPolicy:
             state, doubt = read_state(p, min_hidden)
             corner, path, where = self.target(a, lat, state, found.get(side) if state in use else None)
             geo = lat.state_name
+            lat.geometric, lat.probs = lat.state, [round(float(x), 4) for x in p]
             lat.state, lat.corner, lat.path, lat.p = state, corner, path, float(p[state])
             lat.actionable = not (state in (REAL_CORNER, FORWARD_VISIBLE) and corner is None) and \
                 not (state == FORWARD_HIDDEN and not path)
