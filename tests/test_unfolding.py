@@ -1407,3 +1407,42 @@ def test_rule_margins_bins_points_by_their_distance_to_the_state_rule(tmp_path):
     bad = subprocess.run([sys.executable, "scripts/rule_margins.py", str(tmp_path / "none.jsonl")],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "none.jsonl: no such attempts file" in bad.stderr
+
+
+def test_step_readings_counts_learned_against_geometric(tmp_path):
+    """scripts/step_readings.py: per true state, the learned and the geometric readings' hits and
+    where only one is right, hand-counted; the learned reading binned by its probability; steps
+    without probabilities are left out."""
+    import subprocess
+    import sys
+
+    def probs(k, p):
+        v = [round((1 - p) / 4, 4)] * 5
+        v[k] = p
+        return v
+
+    steps = [{"phase": "analyse", "action": "grasp", "side": "left", "judged": ["left", "right"],
+              "true": {"left": 0, "right": 2}, "pred": {"left": 0, "right": 3}, "geometric": {"left": 1, "right": 2},
+              "probs": {"left": probs(0, 0.95), "right": probs(3, 0.6)}},
+             {"phase": "analyse", "action": "grasp", "side": "right", "judged": ["left"],
+              "true": {"left": 1, "right": 4}, "pred": {"left": 1, "right": 4}, "geometric": {"left": 1, "right": 4},
+              "probs": {"left": probs(1, 0.75), "right": probs(4, 0.99)}},
+             {"phase": "analyse", "action": "shake", "side": "left", "judged": ["left"],
+              "true": {"left": 2}, "pred": {"left": 1}}]                         # no probs: left out
+    f = tmp_path / "attempts.jsonl"
+    f.write_text(json.dumps({"cloth": "train", "method": "own", "seed": 1, "steps": steps}) + "\n")
+    r = subprocess.run([sys.executable, "scripts/step_readings.py", str(f)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    rows = {ln.split(" | ")[0]: ln.split(" | ")[1:] for ln in r.stdout.splitlines() if " | " in ln}
+    assert rows["real_corner"] == ["1", "1 (100.0 %)", "0 (0.0 %)", "1", "0", "0"]
+    assert rows["folded_backward"] == ["1", "1 (100.0 %)", "1 (100.0 %)", "0", "0", "0"]
+    assert rows["forward_visible"] == ["1", "0 (0.0 %)", "1 (100.0 %)", "0", "1", "0"]
+    assert rows["all"] == ["3", "2 (66.7 %)", "2 (66.7 %)", "1", "1", "0"]
+    assert "forward_hidden" not in rows and "< 0.5" not in rows
+    assert rows["0.5-0.7"] == ["1", "0 (0.0 %)", "1 (100.0 %)", "0, 0"]
+    assert rows["0.7-0.8"] == ["1", "1 (100.0 %)", "1 (100.0 %)", "0, 0"]
+    assert rows[">= 0.9"] == ["1", "1 (100.0 %)", "0 (0.0 %)", "1, 1"]
+    none = tmp_path / "old.jsonl"
+    none.write_text(json.dumps({"cloth": "a", "method": "own", "seed": 2, "steps": steps[2:]}) + "\n")
+    r = subprocess.run([sys.executable, "scripts/step_readings.py", str(none)], capture_output=True, text=True)
+    assert r.returncode == 1 and "no analysed step with `probs`" in r.stderr
