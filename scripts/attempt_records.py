@@ -49,6 +49,22 @@ def records(paths, cloths=None, fingerprint=None) -> list:
     return [r for r in res if not cloths or r.get("cloth") in cloths]
 
 
+def run_from_args(doc: str, argv=None) -> list | None:
+    """The attempts of a scoring script's command line (rule_margins.py, step_readings.py):
+    attempts.jsonl files of one run and --cloths; None (the error said on stderr) for a missing file."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+    ap.add_argument("files", nargs="+", help="attempts.jsonl files of one run (evaluate.py out=...)")
+    ap.add_argument("--cloths", nargs="*", default=None, help="only these cloths (default: all in the files)")
+    args = ap.parse_args(argv)
+    err = missing(args.files)
+    if err:
+        print(err, file=sys.stderr)
+        return None
+    return records(args.files, args.cloths)
+
+
 def episode_setup(cloth: str, method: str, overrides) -> tuple | None:
     """(cfg, env, controller) for scripts that run attempts themselves (grasp_miss.py,
     follow_edge_probe.py): the evaluate config with overrides, one thread, an Env of `cloth` with

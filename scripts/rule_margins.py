@@ -12,13 +12,12 @@ by whether the policy acted on them.
 """
 from __future__ import annotations
 
-import argparse
 import sys
 from collections import Counter
 
 import numpy as np
 
-from attempt_records import missing, records
+from attempt_records import run_from_args
 
 BINS = (0.02, 0.05, 0.10)        # m: bin edges of the margin (the last bin is open)
 
@@ -77,13 +76,8 @@ def table(rows: list[dict], names) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("files", nargs="+", help="attempts.jsonl files of one run (evaluate.py out=...)")
-    ap.add_argument("--cloths", nargs="*", default=None, help="only these cloths (default: all in the files)")
-    args = ap.parse_args(argv)
-    err = missing(args.files)
-    if err:
-        print(err, file=sys.stderr)
+    recs = run_from_args(__doc__, argv)
+    if recs is None:
         return 2
     from omegaconf import OmegaConf
 
@@ -91,7 +85,6 @@ def main(argv=None) -> int:
     from clothsim.states import STATE_NAMES
 
     cfg = OmegaConf.to_container(compose("evaluate", []), resolve=True)
-    recs = records(args.files, args.cloths)
     rows = points(recs, cfg["world"]["states"], cfg["episode_cloths"])
     if not rows:
         print("error: no analysed step with `ref` in these records (made before the twenty-third session?)",

@@ -8,10 +8,9 @@ or act on the probability can be weighed on a training-towel run this way, witho
 """
 from __future__ import annotations
 
-import argparse
 import sys
 
-from attempt_records import missing, records
+from attempt_records import run_from_args
 
 P_BINS = (0.5, 0.7, 0.8, 0.9)    # edges of the learned reading's probability bins (the first is open below)
 
@@ -69,17 +68,11 @@ def by_p(rows) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("files", nargs="+", help="attempts.jsonl files of one run (evaluate.py out=...)")
-    ap.add_argument("--cloths", nargs="*", default=None, help="only these cloths (default: all in the files)")
-    args = ap.parse_args(argv)
-    err = missing(args.files)
-    if err:
-        print(err, file=sys.stderr)
+    recs = run_from_args(__doc__, argv)
+    if recs is None:
         return 2
     from clothsim.states import STATE_NAMES
 
-    recs = records(args.files, args.cloths)
     rows = points(recs)
     if not rows:
         print("error: no analysed step with `probs` in these records (the geometric pattern, or made before "

@@ -274,22 +274,30 @@ def test_a_doubtful_hidden_reading_with_backward_runner_up_is_read_as_backward(w
     assert read_state([0.6, 0.4, 0, 0, 0], 0.55)[0] == REAL_CORNER and read_state([0, 0.4, 0, 0.6, 0])[0] == 3
 
 
+class _SideStates:
+    """Stands in for statenet.CornerStateModel: fixed probabilities per side on every frame."""
+
+    def __init__(self, left, right):
+        self.p = {"left": np.asarray(left, np.float32), "right": np.asarray(right, np.float32)}
+
+    def probabilities(self, depth, z_ee, rows, cols, prob, analysis):
+        return self.p
+
+
+def _learned_diamond(world, eval_cfg):
+    """(obs, edges, gamma, policy cfg) of the flat diamond with the learned pattern, no locator."""
+    w, cfg = world
+    obs, edges, _, _ = _frame(w, cfg, _diamond(w))
+    base = dict(eval_cfg["policy"], pattern="learned", locator=dict(eval_cfg["policy"]["locator"], states=[]))
+    return obs, edges, cfg["world"]["labels"]["gamma"], base
+
+
 def test_an_unsure_reading_is_looked_at_again_after_a_rotate(world, eval_cfg):
     """policy.look_again.min_p: a reading to act on below min_p turns the towel (a Rotate, counted
     against max_rotations) instead of a grasp; once the Rotates are used up it is acted on; a
     confident reading at the other point is acted on first; null acts at once."""
-    class Fixed:
-        def __init__(self, left, right):
-            self.p = {"left": np.array([left, 1 - left, 0, 0, 0], np.float32),
-                      "right": np.array([right, 1 - right, 0, 0, 0], np.float32)}
-
-        def probabilities(self, depth, z, rows, cols, prob, a):
-            return self.p
-
-    w, cfg = world
-    obs, edges, _, _ = _frame(w, cfg, _diamond(w))
-    gamma = cfg["world"]["labels"]["gamma"]
-    base = dict(eval_cfg["policy"], pattern="learned", locator=dict(eval_cfg["policy"]["locator"], states=[]))
+    Fixed = lambda left, right: _SideStates([left, 1 - left, 0, 0, 0], [right, 1 - right, 0, 0, 0])
+    obs, edges, gamma, base = _learned_diamond(world, eval_cfg)
     assert base["look_again"]["min_p"] is None               # off by default
     on = dict(base, look_again={"min_p": 0.8, "rank": "confidence"})
     d = FoldingPolicy(base, gamma, state_model=Fixed(0.6, 0.6)).act(obs, edges)
@@ -325,17 +333,8 @@ def test_look_again_rank_action_keeps_a_corner_to_grasp_before_a_confident_hidde
         v[state] = p
         return v
 
-    class Fixed:
-        def __init__(self, left, right):
-            self.p = {"left": probs(*left), "right": probs(*right)}
-
-        def probabilities(self, depth, z, rows, cols, prob, a):
-            return self.p
-
-    w, cfg = world
-    obs, edges, _, _ = _frame(w, cfg, _diamond(w))
-    gamma = cfg["world"]["labels"]["gamma"]
-    base = dict(eval_cfg["policy"], pattern="learned", locator=dict(eval_cfg["policy"]["locator"], states=[]))
+    Fixed = lambda left, right: _SideStates(probs(*left), probs(*right))
+    obs, edges, gamma, base = _learned_diamond(world, eval_cfg)
     assert base["look_again"]["rank"] == "confidence"          # as tried at 0.8
     conf = dict(base, look_again={"min_p": 0.8, "rank": "confidence"})
     act = dict(base, look_again={"min_p": 0.8, "rank": "action"})

@@ -393,8 +393,9 @@ class FoldingPolicy:
         # (a forward fold the learned pattern names but with nothing found to act on ranks as unknown)
         rank = lambda l: PRIORITY.index(l.state if act(l) or l.state not in ACTIONABLE else UNKNOWN)
         # (look_again) a confident reading to act on comes before an unsure one: before everything
-        # else but the side to act on (rank "confidence"), or only between points whose readings
-        # lead to the same action, a grasp or a Follow-Edge (rank "action")
+        # but whether a side has anything to act on (rank "confidence"), or only between points
+        # whose readings lead to the same action, a grasp or a Follow-Edge, after the side whose
+        # grasp just failed to unfold has gone second (rank "action")
         if self.cfg["look_again"]["rank"] == "confidence":
             key = lambda l: (not act(l), self._unsure(l), l.side == self.avoid_side, rank(l))
         else:
