@@ -31,23 +31,20 @@ def points(recs) -> list[dict]:
 
 def by_state(rows, names) -> str:
     lines = ["true state | points | learned right | geometric right | learned only | geometric only | neither"]
-    for k, name in enumerate(names):
-        sel = [p for p in rows if p["true"] == k]
-        if not sel:
-            continue
-        lr = [p["pred"] == k for p in sel]
-        gr = [p["geometric"] == k for p in sel]
+
+    def row(name, sel):
+        lr = [p["pred"] == p["true"] for p in sel]
+        gr = [p["geometric"] == p["true"] for p in sel]
         n = len(sel)
         lines.append(f"{name} | {n} | {sum(lr)} ({100 * sum(lr) / n:.1f} %) | {sum(gr)} ({100 * sum(gr) / n:.1f} %) | "
                      f"{sum(a and not b for a, b in zip(lr, gr))} | {sum(b and not a for a, b in zip(lr, gr))} | "
                      f"{sum(not a and not b for a, b in zip(lr, gr))}")
-    n = len(rows)
-    lr = sum(p["pred"] == p["true"] for p in rows)
-    gr = sum(p["geometric"] == p["true"] for p in rows)
-    lines.append(f"all | {n} | {lr} ({100 * lr / n:.1f} %) | {gr} ({100 * gr / n:.1f} %) | "
-                 f"{sum(p['pred'] == p['true'] != p['geometric'] for p in rows)} | "
-                 f"{sum(p['geometric'] == p['true'] != p['pred'] for p in rows)} | "
-                 f"{sum(p['true'] != p['pred'] and p['true'] != p['geometric'] for p in rows)}")
+
+    for k, name in enumerate(names):
+        sel = [p for p in rows if p["true"] == k]
+        if sel:
+            row(name, sel)
+    row("all", rows)
     return "\n".join(lines)
 
 

@@ -505,12 +505,11 @@ class FoldingPolicy:
             lat = a[side]
             state, doubt = read_state(p, min_hidden)
             corner, path, where = self.target(a, lat, state, found.get(side) if state in use else None)
-            geo = lat.state_name
             lat.geometric, lat.probs = lat.state, [round(float(x), 4) for x in p]
             lat.state, lat.corner, lat.path, lat.p = state, corner, path, float(p[state])
             lat.actionable = not (state in (REAL_CORNER, FORWARD_VISIBLE) and corner is None) and \
                 not (state == FORWARD_HIDDEN and not path)
-            lat.reason = (f"learned: {lat.state_name} (p {lat.p:.2f}; geometric: {geo})"
+            lat.reason = (f"learned: {lat.state_name} (p {lat.p:.2f}; geometric: {STATE_NAMES[lat.geometric]})"
                           + (f"; {where}" if where else "") + doubt)
 
     def target(self, a: dict, lat, state: int, found=None) -> tuple:
