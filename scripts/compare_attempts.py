@@ -1,6 +1,6 @@
 """Two closed-loop runs on the same seeds, compared paired: per cloth and pooled, the unfolding
-counts with the seeds that differ (an exact two-sided sign test over them) and corner
-classification per step, with a 95 % interval of the difference that resamples seeds (within
+counts with the seeds that differ (an exact two-sided sign test over them), corner
+classification per step and actions per attempt, each with a 95 % interval of the difference that resamples seeds (within
 each cloth, so a pooled row keeps the cloths' weights; one pooled row per method). The steps of one attempt follow each
 other, so they are not independent: the attempt is the unit that is resampled.
 
@@ -42,16 +42,20 @@ def paired(base: list[dict], new: list[dict]) -> dict:
 
 def _arrays(pairs):
     g = lambda i, key: np.array([int(p[i][key]) for p in pairs])
+    one = np.ones(len(pairs), int)
     return (g(0, "unfolded"), g(1, "unfolded"), g(0, "correct_steps"), g(0, "classified_steps"),
-            g(1, "correct_steps"), g(1, "classified_steps"))
+            g(1, "correct_steps"), g(1, "classified_steps"), g(0, "actions"), one, g(1, "actions"), one)
 
 
-def step_diff(arrs, boot: int, seed: int) -> tuple[float, float, float]:
-    """Per-step rate new - base (points), pooled over the groups' _arrays, with a 95 % interval
-    that resamples each group's seeds."""
+STEPS, ACTIONS = (2, 3, 4, 5), (6, 7, 8, 9)     # _arrays' (base sum, base count, new sum, new count)
+
+
+def rate_diff(arrs, cols, boot: int, seed: int, scale: float = 1.0) -> tuple[float, float, float]:
+    """new - base of a pooled ratio of sums (cols of _arrays: STEPS, the per-step rate, or ACTIONS,
+    the actions per attempt), times scale, with a 95 % interval that resamples each group's seeds."""
     def diff(idx):
-        ok_b, n_b, ok_n, n_n = (sum(a[j][i].sum() for a, i in zip(arrs, idx)) for j in (2, 3, 4, 5))
-        return 100 * (ok_n / max(n_n, 1) - ok_b / max(n_b, 1))
+        s_b, n_b, s_n, n_n = (sum(a[j][i].sum() for a, i in zip(arrs, idx)) for j in cols)
+        return scale * (s_n / max(n_n, 1) - s_b / max(n_b, 1))
 
     d = diff([np.arange(len(a[0])) for a in arrs])
     if boot <= 0:
@@ -62,21 +66,30 @@ def step_diff(arrs, boot: int, seed: int) -> tuple[float, float, float]:
     return d, float(lo), float(hi)
 
 
+def step_diff(arrs, boot: int, seed: int) -> tuple[float, float, float]:
+    """Per-step rate new - base (points), pooled over the groups' _arrays, with a 95 % interval
+    that resamples each group's seeds."""
+    return rate_diff(arrs, STEPS, boot, seed, 100.0)
+
+
 def table(groups: dict, boot: int, seed: int) -> str:
     lines = ["cloth method  | seeds | unfolded base / new | only base / only new (sign test p) "
-             "| per step base / new            | difference [95 % interval]"]
+             "| per step base / new            | difference [95 % interval] "
+             "| actions / attempt base / new | difference [95 % interval]"]
 
     def row(name, pair_lists):
         arr = [_arrays(p) for p in pair_lists]
-        cat = [np.concatenate([a[j] for a in arr]) for j in range(6)]
+        cat = [np.concatenate([a[j] for a in arr]) for j in range(10)]
         ua, ub = cat[0], cat[1]
         only_a, only_b = int(((ua == 1) & (ub == 0)).sum()), int(((ua == 0) & (ub == 1)).sum())
         pa, pb = cat[2].sum() / max(cat[3].sum(), 1), cat[4].sum() / max(cat[5].sum(), 1)
         d, lo, hi = step_diff(arr, boot, seed)
+        da, alo, ahi = rate_diff(arr, ACTIONS, boot, seed)
+        ci = lambda lo, hi, k=1: f"[{lo:+5.{k}f}, {hi:+5.{k}f}]" if boot > 0 else "(no interval: --bootstrap 0)"
         lines.append(f"{name:13} | {len(ua):5} | {ua.sum():4} / {ub.sum():<4}         | {only_a} / {only_b} "
                      f"(p {sign_test(only_a, only_b):.2f}) | {100 * pa:5.1f} % ({cat[2].sum()}/{cat[3].sum()}) / "
-                     f"{100 * pb:5.1f} % ({cat[4].sum()}/{cat[5].sum()}) | {d:+5.1f} "
-                     + (f"[{lo:+5.1f}, {hi:+5.1f}]" if boot > 0 else "(no interval: --bootstrap 0)"))
+                     f"{100 * pb:5.1f} % ({cat[4].sum()}/{cat[5].sum()}) | {d:+5.1f} {ci(lo, hi)} "
+                     f"| {cat[6].mean():5.2f} / {cat[8].mean():5.2f}                | {da:+5.2f} {ci(alo, ahi, 2)}")
 
     for (cloth, method), p in groups.items():
         row(f"{cloth:5} {method}", [p])

@@ -1318,8 +1318,9 @@ def test_compare_attempts_pairs_seeds_and_counts_discordant_ones(tmp_path):
     row = r.stdout.splitlines()[1]
     assert "|     4 |    3 / 3 " in row and "| 1 / 1 (p 1.00) |" in row, row
     assert "50.0 % (3/6) /  66.7 % (4/6) | +16.7 [" in row, row
-    lo, hi = (float(x) for x in row.split("[")[-1].rstrip("]").split(","))
+    lo, hi = (float(x) for x in row.split("[")[1].split("]")[0].split(","))
     assert -100 <= lo <= 16.7 <= hi <= 100 and lo < hi
+    assert "|  5.00 /  5.00                | +0.00 [+0.00, +0.00]" in row, row      # 5 actions each
     same = run(base, base, "--bootstrap", 50)
     assert same.returncode == 0 and "+0.0 [ +0.0,  +0.0]" in same.stdout, same.stdout
     other = tmp_path / "other.csv"
@@ -1340,6 +1341,12 @@ def test_compare_attempts_pairs_seeds_and_counts_discordant_ones(tmp_path):
     pooled = [ln for ln in r.stdout.splitlines() if ln.startswith("pooled")]
     assert len(pooled) == 1 and pooled[0].startswith("pooled own") and "|     2 |    2 / 2 " in pooled[0], r.stdout
     assert "66.7 % (2/3) / 100.0 % (3/3)" in pooled[0], pooled[0]
+    # actions per attempt: paired means, hand-counted (base 5, 7 / new 4, 4 over the two own seeds)
+    two.write_text(head + "a,own,1,1,1.0,0 1,0,1,1,5,1,,x\nb,own,1,1,1.0,0 1,0,1,1,7,1,,x\n")
+    two_new.write_text(head + "a,own,1,1,1.0,0 1,0,1,1,4,1,,x\nb,own,1,1,1.0,0 1,0,1,1,4,1,,x\n")
+    r = run(two, two_new, "--bootstrap", 20)
+    pooled = [ln for ln in r.stdout.splitlines() if ln.startswith("pooled")]
+    assert r.returncode == 0 and "|  6.00 /  4.00                | -2.00 [-2.00, -2.00]" in pooled[0], r.stdout
     sys.path.insert(0, "scripts")
     try:
         from compare_attempts import sign_test
@@ -1445,3 +1452,33 @@ def test_step_readings_counts_learned_against_geometric(tmp_path):
     none.write_text(json.dumps({"cloth": "a", "method": "own", "seed": 2, "steps": steps[2:]}) + "\n")
     r = subprocess.run([sys.executable, "scripts/step_readings.py", str(none)], capture_output=True, text=True)
     assert r.returncode == 1 and "no analysed step with `probs`" in r.stderr
+
+
+def test_locator_override_grasps_a_sure_free_corner_instead_of_rotating(world, eval_cfg):
+    """policy.locator.override_p: a point read folded backward or forward hidden whose corner
+    locator is sure of a free corner in its window is grasped at the locator's peak instead of
+    the Rotate or Follow-Edge; the reading itself is kept (the step records score it). Below
+    override_p, off (null), or when a real corner is read at the other point, the selector acts
+    as before."""
+    obs, edges, gamma, base = _learned_diamond(world, eval_cfg)
+    assert base["locator"]["override_p"] is None                      # off by default
+    rr, cc = np.nonzero(FoldingPolicy(base, gamma, _StubStates(BACKWARD)).act(obs, edges).analysis["mask"])
+    inner = (int(np.median(cc)), int(np.median(rr)))                   # on the cloth, off the excluded corners
+    loc = lambda pl, pr: _StubLocator({"left": (inner, pl), "right": (inner, pr)})
+    on = dict(base, locator=dict(base["locator"], override_p=0.9))
+    assert FoldingPolicy(base, gamma, _StubStates(BACKWARD), loc(0.95, 0.95)).act(obs, edges).name == "rotate"
+    for state, default in ((BACKWARD, "rotate"), (FORWARD_HIDDEN, "follow_edge")):
+        pol = FoldingPolicy(on, gamma, _StubStates(state), loc(0.5, 0.95))
+        d = pol.act(obs, edges)
+        assert (d.name, d.side) == ("grasp", "right") and "locator.override_p" in d.note, d.note
+        assert d.pixels == [pol.inward(inner, d.analysis["mask"], int(on["grasp"]["inward_px"]))]
+        assert d.analysis["right"].state == state and pol.phase == "grasp_check"
+        d = FoldingPolicy(on, gamma, _StubStates(state), loc(0.85, 0.8)).act(obs, edges)
+        assert d.name == default, d.note                              # below override_p
+    # a real corner read at the other point: the selector's own grasp goes first
+    sides = _SideStates([0.96, 0.01, 0.01, 0.01, 0.01], [0.01, 0.96, 0.01, 0.01, 0.01])
+    d = FoldingPolicy(on, gamma, sides, loc(0.5, 0.99)).act(obs, edges)
+    assert (d.name, d.side) == ("grasp", "left") and "override_p" not in d.note, d.note
+    for bad in (0.0, 1.5, "sure"):
+        with pytest.raises(ValueError, match="policy.locator.override_p must be null or a probability"):
+            FoldingPolicy(dict(base, locator=dict(base["locator"], override_p=bad)), gamma)
