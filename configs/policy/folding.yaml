@@ -47,6 +47,12 @@ locator:                 # (pattern: learned) the corner to grasp from the corne
                          # real corners (the lateral point: 92.2 %) and 98.4 % of visible ones (the
                          # hem's first turn: 42.9 %)
   min_presence: 0.5      # its P(a free corner in the window) below which the hem is followed instead
+  override_p: null       # a lateral point read folded backward, forward hidden or unknown whose locator
+                         # P(a free corner in the window) is at least this is grasped at the locator's peak
+                         # instead of its pattern's Rotate, Follow-Edge or Shake, when no real or visible
+                         # corner is read to grasp (null = off). Success needs adjacent corners, not the
+                         # lateral point's own: any free corner adjacent to the held one in view will do
+                         # (scripts/locator_override.py)
 wait:                    # (this project's addition) a frame taken while the cloth still moved (the
                          # Env's settled flag: world.settle's max_time ran out) is not analysed: the
                          # robot waits (an Env Wait, one more settle) and looks again, up to max_waits

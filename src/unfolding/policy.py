@@ -228,6 +228,9 @@ class FoldingPolicy:
             raise ValueError(f"policy.look_again.min_p must be null or a probability in (0, 1], got {la!r}")
         if cfg["look_again"]["rank"] not in ("confidence", "action"):
             raise ValueError(f"policy.look_again.rank must be confidence or action, got {cfg['look_again']['rank']!r}")
+        op = (cfg.get("locator") or {}).get("override_p")
+        if op is not None and not (isinstance(op, (int, float)) and 0.0 < float(op) <= 1.0):
+            raise ValueError(f"policy.locator.override_p must be null or a probability in (0, 1], got {op!r}")
         span_symmetry(1.0, 1.0, cfg["verify"].get("span_ref_m"))     # a bad span_ref_m fails here, not at the first Unfold
         self.state_model = state_model
         self.locator = locator
@@ -403,6 +406,9 @@ class FoldingPolicy:
                              self._unsure(l), rank(l))
         cand.sort(key=lambda l: key(l) + (-abs(l.pixel[0] - gx),))
         best = cand[0]
+        grab = self._override(best, cand, act)
+        if grab is not None:
+            return self._grasp_override(obs, a, grab, n_path)
         if not act(best) and best.state in ACTIONABLE:
             self.rotations = 0
             return self._shake(obs, n_path, "analyse", a, best, best.reason)
@@ -442,6 +448,27 @@ class FoldingPolicy:
             return self._rotate(a, best, n_path, best.reason)
         self.rotations = 0
         return self._shake(obs, n_path, "analyse", a, best, best.reason or "no pattern")
+
+    def _override(self, best, cand, act):
+        """(locator.override_p) the lateral point to grasp at the corner locator's peak instead of
+        best's Rotate, Follow-Edge or Shake: the surer of those with a grab, unless best is a real or
+        visible corner to grasp (the selector's own grasp goes first)."""
+        if act(best) and best.state in (REAL_CORNER, FORWARD_VISIBLE):
+            return None
+        grabs = [l for l in cand if l.grab is not None]
+        return max(grabs, key=lambda l: l.grab_p) if grabs else None
+
+    def _grasp_override(self, obs, a: dict, lat, n_path: int) -> Decision:
+        """Grasp the free corner the locator is sure of at lateral point lat (as a visible corner's
+        grasp: the misses' inward steps, the grasp check)."""
+        g = self.cfg["grasp"]
+        px = self.inward(lat.grab, a["mask"], int(g["inward_px"]) * (1 + self.misses))
+        self.acted_side, self.shakes, self.looked = lat.side, 0, False
+        self.phase = "grasp_check"
+        return Decision(_action("grasp", self.free, n_path, target=self.to_world(px, obs, a["mask"])), "grasp",
+                        "analyse", a, lat.side, [px],
+                        lat.reason + f"; the corner locator sees a free corner (p {lat.grab_p:.2f} >= "
+                                     f"locator.override_p): grasp its peak instead")
 
     def _unsure(self, lat) -> bool:
         """(policy.look_again.min_p) lat's learned reading is one to act on, but less probable than
@@ -499,7 +526,9 @@ class FoldingPolicy:
         probs = self.state_model.probabilities(depth, z_ee, *edges, a)
         lc = self.cfg.get("locator") or {}
         use = {STATE_NAMES.index(n) for n in lc.get("states") or ()}
-        found = self.locator.locations(depth, z_ee, *edges, a) if self.locator is not None and use else {}
+        over = lc.get("override_p")
+        found = self.locator.locations(depth, z_ee, *edges, a) \
+            if self.locator is not None and (use or over is not None) else {}
         min_hidden = self.cfg["follow"].get("min_p")
         for side, p in probs.items():
             lat = a[side]
@@ -511,6 +540,12 @@ class FoldingPolicy:
                 not (state == FORWARD_HIDDEN and not path)
             lat.reason = (f"learned: {lat.state_name} (p {lat.p:.2f}; geometric: {STATE_NAMES[lat.geometric]})"
                           + (f"; {where}" if where else "") + doubt)
+            lat.grab = lat.grab_p = None
+            if over is not None and state in (BACKWARD, FORWARD_HIDDEN, UNKNOWN) and side in found \
+                    and found[side][1] >= float(over) and "geometry" in a:
+                # any free corner adjacent to the held one will do, the point's own or the other
+                lat.grab = self.locator_target(a, found[side])[0]
+                lat.grab_p = found[side][1] if lat.grab is not None else None
 
     def target(self, a: dict, lat, state: int, found=None) -> tuple:
         """(corner, path, note) to act on for lateral point lat judged `state`: found, the corner
@@ -519,14 +554,21 @@ class FoldingPolicy:
         corner, path, where = locate(a, lat, state, self.cfg["corners"])
         if found is None or "geometry" not in a:     # (no geometry: no cloth in view)
             return corner, path, where
+        px, note = self.locator_target(a, found)
+        return (corner, path, where + f" ({note})") if px is None else (px, None, note)
+
+    def locator_target(self, a: dict, found) -> tuple:
+        """(pixel or None, note): the corner locator's (peak pixel, P(present)) as a grasp target,
+        moved onto the cloth; None when P(present) < locator.min_presence or the peak is the lowest
+        point or the held corner (corners.analyse's geometry must be in a)."""
         px, present = found
         if present < float(self.cfg["locator"]["min_presence"]):
-            return corner, path, where + f" (the corner locator sees no free corner: p {present:.2f})"
+            return None, f"the corner locator sees no free corner: p {present:.2f}"
         px = self.on_cloth(px, a["mask"])
         bad = a["geometry"]["excluded"](px)
         if bad:
-            return corner, path, where + f" (the corner locator's peak is at {bad})"
-        return px, None, f"the corner locator's peak (p {present:.2f})"
+            return None, f"the corner locator's peak is at {bad}"
+        return px, f"the corner locator's peak (p {present:.2f})"
 
     @staticmethod
     def on_cloth(px, mask) -> tuple:
