@@ -1482,3 +1482,29 @@ def test_locator_override_grasps_a_sure_free_corner_instead_of_rotating(world, e
     for bad in (0.0, 1.5, "sure"):
         with pytest.raises(ValueError, match="policy.locator.override_p must be null or a probability"):
             FoldingPolicy(dict(base, locator=dict(base["locator"], override_p=bad)), gamma)
+
+
+def test_locator_override_table_counts_aims_and_hits_by_reading_and_band(tmp_path):
+    """scripts/locator_override.py's table: per reading and P(present) floor, the points, the
+    locator's aims and their hits, hand-counted, with the aimed points' true states; "not a grasp"
+    pools backward, hidden and unknown readings. A folder without a manifest is refused by name."""
+    import subprocess
+    import sys
+
+    sys.path.insert(0, "scripts")
+    try:
+        from locator_override import table
+    finally:
+        sys.path.remove("scripts")
+    d = {"true": np.array([0, 1, 3, 3, 1, 2]), "read": np.array([0, 1, 1, 3, 4, 2]),
+         "present": np.array([0.99, 0.95, 0.85, 0.97, 0.99, 0.4]),
+         "aimed": np.array([1, 1, 1, 1, 0, 0], bool), "hit": np.array([1, 1, 0, 1, 0, 0], bool),
+         "config": np.zeros(6, int)}
+    rows = {tuple(ln.split()[:2]): ln.split() for ln in table(d, [0.5, 0.9])[1:]}
+    assert rows[("folded_backward", "0.50")][2:6] == ["2", "2", "1", "50.0%"]
+    assert rows[("folded_backward", "0.90")][2:6] == ["1", "1", "1", "100.0%"]
+    assert rows[("not_a_grasp", "0.50")][2:5] == ["4", "3", "2"]        # backward, backward, hidden, unknown
+    assert rows[("forward_visible", "0.50")][2:6] == ["0", "0", "0", "-"]
+    assert " ".join(rows[("forward_hidden", "0.90")][6:]) == "[0, 0, 0, 1, 0]"
+    r = subprocess.run([sys.executable, "scripts/locator_override.py", str(tmp_path)], capture_output=True, text=True)
+    assert r.returncode != 0 and "is not a dataset (no manifest.json)" in r.stderr, r.stderr
