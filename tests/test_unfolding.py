@@ -1458,8 +1458,9 @@ def test_locator_override_grasps_a_sure_free_corner_instead_of_rotating(world, e
     """policy.locator.override_p: a point read folded backward or forward hidden whose corner
     locator is sure of a free corner in its window is grasped at the locator's peak instead of
     the Rotate or Follow-Edge; the reading itself is kept (the step records score it). Below
-    override_p, off (null), or when a real corner is read at the other point, the selector acts
-    as before."""
+    override_p, off (null), when a real corner is read at the other point, or after max_misses
+    grasps that found no cloth, the selector acts as before; the side whose grasp just failed to
+    unfold goes second."""
     obs, edges, gamma, base = _learned_diamond(world, eval_cfg)
     assert base["locator"]["override_p"] is None                      # off by default
     rr, cc = np.nonzero(FoldingPolicy(base, gamma, _StubStates(BACKWARD)).act(obs, edges).analysis["mask"])
@@ -1475,6 +1476,17 @@ def test_locator_override_grasps_a_sure_free_corner_instead_of_rotating(world, e
         assert d.analysis["right"].state == state and pol.phase == "grasp_check"
         d = FoldingPolicy(on, gamma, _StubStates(state), loc(0.85, 0.8)).act(obs, edges)
         assert d.name == default, d.note                              # below override_p
+    # the side whose grasp just failed to unfold goes second, however sure
+    pol = FoldingPolicy(on, gamma, _StubStates(BACKWARD), loc(0.96, 0.99))
+    assert pol.act(obs, edges).side == "right"
+    pol = FoldingPolicy(on, gamma, _StubStates(BACKWARD), loc(0.96, 0.99))
+    pol.avoid_side = "right"
+    assert pol.act(obs, edges).side == "left"
+    # after max_misses grasps that found no cloth, the Shake comes first, as without the override
+    pol = FoldingPolicy(on, gamma, _StubStates(BACKWARD), loc(0.99, 0.99))
+    pol.misses = int(on["grasp"]["max_misses"])
+    d = pol.act(obs, edges)
+    assert d.name == "shake" and "found no cloth" in d.note and pol.misses == 0, d.note
     # a real corner read at the other point: the selector's own grasp goes first
     sides = _SideStates([0.96, 0.01, 0.01, 0.01, 0.01], [0.01, 0.96, 0.01, 0.01, 0.01])
     d = FoldingPolicy(on, gamma, sides, loc(0.5, 0.99)).act(obs, edges)

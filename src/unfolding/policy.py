@@ -451,12 +451,16 @@ class FoldingPolicy:
 
     def _override(self, best, cand, act):
         """(locator.override_p) the lateral point to grasp at the corner locator's peak instead of
-        best's Rotate, Follow-Edge or Shake: the surer of those with a grab, unless best is a real or
-        visible corner to grasp (the selector's own grasp goes first)."""
+        best's Rotate, Follow-Edge or Shake: of those with a grab, the one whose grasp did not just
+        fail to unfold, then the surer. None when best is a real or visible corner to grasp (the
+        selector's own grasp goes first) or grasp.max_misses grasps in a row found no cloth (the
+        selector's Shake comes first)."""
         if act(best) and best.state in (REAL_CORNER, FORWARD_VISIBLE):
             return None
+        if self.misses >= int(self.cfg["grasp"]["max_misses"]):
+            return None
         grabs = [l for l in cand if l.grab is not None]
-        return max(grabs, key=lambda l: l.grab_p) if grabs else None
+        return max(grabs, key=lambda l: (l.side != self.avoid_side, l.grab_p)) if grabs else None
 
     def _grasp_override(self, obs, a: dict, lat, n_path: int) -> Decision:
         """Grasp the free corner the locator is sure of at lateral point lat (as a visible corner's
