@@ -875,6 +875,11 @@ def test_learned_pattern_needs_its_model(eval_cfg):
         locator_model({"corner_locator": None}, {"pattern": "learned", "locator": {"states": ["forward_visible"]}})
     with pytest.raises(ValueError, match="forward_hidden"):
         locator_model({}, {"pattern": "learned", "locator": {"states": ["forward_hidden"]}})
+    # locator.override_p needs the locator even when it names no pattern's corner, and the learned pattern
+    with pytest.raises(ValueError, match="models.corner_locator"):
+        locator_model({"corner_locator": None}, {"pattern": "learned", "locator": {"states": [], "override_p": 0.95}})
+    with pytest.raises(ValueError, match="override_p needs policy.pattern=learned"):
+        locator_model({}, {"pattern": "geometric", "locator": {"states": [], "override_p": 0.95}})
 
 
 def test_grasp_outcomes_follow_the_free_hand_through_a_regrasp(tmp_path):

@@ -94,10 +94,14 @@ def state_model(models: dict, policy: dict, threads=None):
 
 
 def locator_model(models: dict, policy: dict, threads=None):
-    """The learned corner locator when policy.locator.states names patterns (with the learned
-    pattern) and models.corner_locator is set; None (follow the hem, corners.locate) otherwise."""
+    """The learned corner locator when policy.locator.states names patterns or
+    policy.locator.override_p is set (with the learned pattern) and models.corner_locator is set;
+    None (follow the hem, corners.locate) otherwise."""
     lc = policy.get("locator") or {}
-    if policy.get("pattern", "geometric") == "geometric" or not lc.get("states"):
+    if lc.get("override_p") is not None and policy.get("pattern", "geometric") == "geometric":
+        raise ValueError("policy.locator.override_p needs policy.pattern=learned (it overrides the learned "
+                         "reading's action); set it to null for the geometric pattern")
+    if policy.get("pattern", "geometric") == "geometric" or not (lc.get("states") or lc.get("override_p") is not None):
         return None
     from clothsim.states import STATE_NAMES
 
@@ -107,8 +111,9 @@ def locator_model(models: dict, policy: dict, threads=None):
                          f"forward_visible only; got {bad} (states: {list(STATE_NAMES)})")
     path = (models or {}).get("corner_locator")
     if not path:
-        raise ValueError("policy.locator.states needs models.corner_locator=<train.py model=corner_locator run>"
-                         "/model.onnx (or policy.locator.states=[] to follow the hem)")
+        raise ValueError("policy.locator.states / override_p need models.corner_locator=<train.py "
+                         "model=corner_locator run>/model.onnx (or policy.locator.states=[] and override_p=null "
+                         "to follow the hem)")
     from .statenet import CornerLocatorModel
 
     return CornerLocatorModel(path, threads=threads)
