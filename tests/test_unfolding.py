@@ -490,7 +490,11 @@ def test_step_record_keeps_where_each_point_sits_in_the_state_rule():
     rec = step_record(Decision(None, "grasp", "analyse", a, "left"), {"ground_truth": gt})
     assert rec["probs"] == {"left": [0.7, 0.1, 0.1, 0.05, 0.05], "right": [0, 0, 0, 0, 1.0]}
     assert rec["geometric"] == {"left": BACKWARD, "right": BACKWARD}
+    assert "present" not in rec                                 # no corner locator ran
     json.loads(json.dumps(rec, allow_nan=False))
+    a["left"].present, a["right"].present = 0.97, 0.12
+    rec = step_record(Decision(None, "grasp", "analyse", a, "left"), {"ground_truth": gt})
+    assert rec["present"] == {"left": 0.97, "right": 0.12}
 
 
 def test_summary_splits_steps_into_the_acted_point_and_the_other():
@@ -1479,6 +1483,7 @@ def test_locator_override_grasps_a_sure_free_corner_instead_of_rotating(world, e
         assert (d.name, d.side) == ("grasp", "right") and "locator.override_p" in d.note, d.note
         assert d.pixels == [pol.inward(inner, d.analysis["mask"], int(on["grasp"]["inward_px"]))]
         assert d.analysis["right"].state == state and pol.phase == "grasp_check"
+        assert (d.analysis["left"].present, d.analysis["right"].present) == (0.5, 0.95)   # for the records
         d = FoldingPolicy(on, gamma, _StubStates(state), loc(0.85, 0.8)).act(obs, edges)
         assert d.name == default, d.note                              # below override_p
     # the side whose grasp just failed to unfold goes second, however sure

@@ -37,6 +37,7 @@ class Lateral:
     p: float | None = None        # the learned corner-state classifier's P(state) (pattern: learned)
     probs: list | None = None     # (pattern: learned) its probabilities of the 5 states, for the records
     geometric: int | None = None  # (pattern: learned) the geometric pattern's state it replaced
+    present: float | None = None  # (pattern: learned, with the corner locator) its P(a free corner in the window)
     grab: tuple | None = None     # (locator.override_p) (col, row): a free corner the locator is sure of, to
     grab_p: float | None = None   # grasp instead of the pattern's action; and the locator's P(present) there
 

@@ -40,6 +40,9 @@ def step_record(decision, info) -> dict:
             # (pattern: learned) what rules on the classifier's output could be chosen from offline
             rec["probs"] = {s: decision.analysis[s].probs for s in ("left", "right")}
             rec["geometric"] = {s: int(decision.analysis[s].geometric) for s in ("left", "right")}
+        if all(decision.analysis[s].present is not None for s in ("left", "right")):
+            # (with the corner locator) its P(a free corner in each point's window): locator.override_p
+            rec["present"] = {s: decision.analysis[s].present for s in ("left", "right")}
     return rec
 
 

@@ -544,6 +544,7 @@ class FoldingPolicy:
                 not (state == FORWARD_HIDDEN and not path)
             lat.reason = (f"learned: {lat.state_name} (p {lat.p:.2f}; geometric: {STATE_NAMES[lat.geometric]})"
                           + (f"; {where}" if where else "") + doubt)
+            lat.present = round(float(found[side][1]), 4) if side in found else None
             lat.grab = lat.grab_p = None
             if over is not None and state in (BACKWARD, FORWARD_HIDDEN, UNKNOWN) and side in found \
                     and found[side][1] >= float(over) and "geometry" in a:
