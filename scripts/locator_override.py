@@ -14,6 +14,13 @@ P(present) band, beside the grasps the selector already makes on the locator's p
 forward visible). Choose on the training towel only; test cloths are reported, never chosen by.
 
     python scripts/locator_override.py data/heldout_train_s2 --cache /tmp/override_{name}.npz
+
+With --records, closed-loop runs instead (evaluate.py's attempts.jsonl with
+policy.locator.override_p set): each grasp the override made, the lateral point's true and read
+state, what the free hand held after it (a corner, cloth off every corner, or no cloth; the hands
+swap roles at a regrasp) and whether the attempt unfolded.
+
+    python scripts/locator_override.py --records outputs/reproduce/over95_s100120_100149/attempts.jsonl
 """
 from __future__ import annotations
 
@@ -93,14 +100,50 @@ def table(d: dict, bands) -> list[str]:
     return lines
 
 
+def override_grasps(paths) -> list[tuple]:
+    """(cloth, seed, true state, read state, held, unfolded) of each grasp locator.override_p made
+    in the attempts of paths (held: corner / off corner / no cloth, the free hand after it)."""
+    from attempt_records import records
+    from clothsim.states import STATE_NAMES
+
+    out = []
+    for r in records(paths):
+        free = 1
+        for s in r["steps"]:
+            if s["phase"] == "regrasp" and s["action"] == "release":
+                free = 1 - free            # the hands swap roles
+            if s["phase"] != "analyse" or s["action"] != "grasp" or "locator.override_p" not in (s.get("note") or ""):
+                continue
+            side = s["side"]
+            name = lambda k: STATE_NAMES[s[k][side]] if side in s.get(k, {}) else "-"
+            h = s["after"]["held_corners"][free] if "after" in s else None
+            held = "-" if h is None else ("corner" if h >= 0 else ("no cloth" if s.get("ok") is False else "off corner"))
+            out.append((r.get("cloth"), r["seed"], name("true"), name("pred"), held, bool(r["unfolded"])))
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("datasets", nargs="+")
+    ap.add_argument("datasets", nargs="+", help="dataset folders (or, with --records, attempts.jsonl files)")
+    ap.add_argument("--records", action="store_true", help="list the override's grasps in closed-loop attempts")
     ap.add_argument("--every", type=int, default=1, help="use every n-th view")
     ap.add_argument("--bands", default="0.5,0.8,0.9,0.95,0.99", help="P(present) floors to tabulate")
     ap.add_argument("--cache", default=None, help="npz per dataset ({name} = its folder name), reused when present")
     ap.add_argument("overrides", nargs="*", default=["models=release"], help="evaluate config overrides")
     a = ap.parse_args(argv)
+    if a.records:
+        from attempt_records import missing
+
+        if err := missing(a.datasets):
+            print(err, file=sys.stderr)
+            return 2
+        rows = override_grasps(a.datasets)
+        print(f"{'cloth':>6} {'seed':>7} {'true state':>16} {'read':>16} {'free hand holds':>15} unfolded")
+        for row in rows:
+            print(f"{row[0]:>6} {row[1]:7d} {row[2]:>16} {row[3]:>16} {row[4]:>15} {row[5]}")
+        held = sum(r[4] == "corner" for r in rows)
+        print(f"{len(rows)} override grasps in {len({r[:2] for r in rows})} attempts; {held} held a corner")
+        return 0
     from omegaconf import OmegaConf
 
     from clothsim.configs import compose

@@ -1530,3 +1530,29 @@ def test_locator_override_table_counts_aims_and_hits_by_reading_and_band(tmp_pat
     assert " ".join(rows[("forward_hidden", "0.90")][6:]) == "[0, 0, 0, 1, 0]"
     r = subprocess.run([sys.executable, "scripts/locator_override.py", str(tmp_path)], capture_output=True, text=True)
     assert r.returncode != 0 and "is not a dataset (no manifest.json)" in r.stderr, r.stderr
+
+
+def test_locator_override_records_list_the_override_grasps(tmp_path):
+    """scripts/locator_override.py --records: only grasps whose note names locator.override_p are
+    listed, scored by what the free hand holds after them (the hands swap at a regrasp)."""
+    import subprocess
+    import sys
+
+    note = "learned: folded_backward (p 0.90); the corner locator sees a free corner (p 0.97 >= locator.override_p)"
+    a1 = {"cloth": "b", "method": "own", "seed": 7, "unfolded": True, "steps": [
+        {"phase": "analyse", "action": "grasp", "side": "left", "note": note, "true": {"left": 3}, "pred": {"left": 1},
+         "ok": True, "after": {"held_corners": [0, -1]}},                     # cloth off every corner
+        {"phase": "regrasp", "action": "release", "note": "", "after": {"held_corners": [-1, 2]}},
+        {"phase": "analyse", "action": "grasp", "side": "right", "note": note, "true": {"right": 1},
+         "pred": {"right": 1}, "ok": True, "after": {"held_corners": [1, 2]}},  # arm 0 is free now: a corner
+        {"phase": "analyse", "action": "grasp", "side": "right", "note": "learned: real_corner", "ok": True,
+         "after": {"held_corners": [1, 2]}}]}
+    a2 = {"cloth": "c", "method": "own", "seed": 8, "unfolded": False, "steps": []}
+    f = tmp_path / "attempts.jsonl"
+    f.write_text("".join(json.dumps(r) + "\n" for r in (a1, a2)))
+    r = subprocess.run([sys.executable, "scripts/locator_override.py", "--records", str(f)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    rows = [ln.split() for ln in r.stdout.splitlines()[1:-1]]
+    assert rows == [["b", "7", "forward_hidden", "folded_backward", "off", "corner", "True"],
+                    ["b", "7", "folded_backward", "folded_backward", "corner", "True"]], r.stdout
+    assert r.stdout.splitlines()[-1] == "2 override grasps in 1 attempts; 1 held a corner"
