@@ -52,7 +52,9 @@ locator:                 # (pattern: learned) the corner to grasp from the corne
                          # instead of its pattern's Rotate, Follow-Edge or Shake, when no real or visible
                          # corner is read to grasp (null = off). Success needs adjacent corners, not the
                          # lateral point's own: any free corner adjacent to the held one in view will do
-                         # (scripts/locator_override.py)
+                         # (scripts/locator_override.py). 0.95 was chosen on the training towel's held-out
+                         # points; on seeds 100120-100149 it fired 4 times (b: 29/30 unfolded against 27),
+                         # which missed the rule fixed before the run (docs/locator_override_p30.txt)
 wait:                    # (this project's addition) a frame taken while the cloth still moved (the
                          # Env's settled flag: world.settle's max_time ran out) is not analysed: the
                          # robot waits (an Env Wait, one more settle) and looks again, up to max_waits
