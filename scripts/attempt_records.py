@@ -49,6 +49,24 @@ def records(paths, cloths=None, fingerprint=None) -> list:
     return [r for r in res if not cloths or r.get("cloth") in cloths]
 
 
+def with_free_hand(steps):
+    """(free arm, step) for an attempt's steps: arm 1 starts free, and the hands swap roles at a
+    regrasp's release (the presenting hand lets go; the regrasping hand presents)."""
+    free = 1
+    for s in steps:
+        if s["phase"] == "regrasp" and s["action"] == "release":
+            free = 1 - free
+        yield free, s
+
+
+def grasp_result(step, free: int) -> str:
+    """What the free hand holds after a grasp step: corner, off corner (cloth off every corner) or
+    no cloth (the grasp found none)."""
+    if step["after"]["held_corners"][free] >= 0:
+        return "corner"
+    return "no cloth" if step.get("ok") is False else "off corner"
+
+
 def run_from_args(doc: str, argv=None) -> list | None:
     """The attempts of a scoring script's command line (rule_margins.py, step_readings.py):
     attempts.jsonl files of one run and --cloths; None (the error said on stderr) for a missing file."""

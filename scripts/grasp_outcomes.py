@@ -14,23 +14,19 @@ import argparse
 import collections
 import sys
 
-from attempt_records import missing, records
+from attempt_records import grasp_result, missing, records, with_free_hand
 from clothsim.states import STATE_NAMES
 
 
 def outcomes(paths, all_steps: bool = False) -> dict:
     out = collections.defaultdict(collections.Counter)
     for r in records(paths):
-        free, lifted = 1, False
-        for s in r["steps"]:
-            if s["phase"] == "regrasp" and s["action"] == "release":
-                free = 1 - free            # the hands swap roles
+        lifted = False
+        for free, s in with_free_hand(r["steps"]):
             if s["phase"] == "regrasp" and s["action"] == "move" and "frame's bottom" in (s.get("note") or ""):
                 lifted = True
             if s["phase"] == "regrasp" and s["action"] == "grasp" and "after" in s:
-                h = s["after"]["held_corners"][free]
-                what = "corner" if h >= 0 else ("no cloth" if s.get("ok") is False else "off corner")
-                out[(r.get("cloth"), "regrasp_lifted" if lifted else "regrasp", "lowest point")][what] += 1
+                out[(r.get("cloth"), "regrasp_lifted" if lifted else "regrasp", "lowest point")][grasp_result(s, free)] += 1
                 lifted = False
             if s["phase"] != "analyse" or s["action"] not in ("grasp", "follow_edge") or "after" not in s:
                 continue
@@ -38,9 +34,7 @@ def outcomes(paths, all_steps: bool = False) -> dict:
             t, pr = s.get("true", {}).get(side), s.get("pred", {}).get(side)
             if t is None or (t != pr and not all_steps):
                 continue
-            h = s["after"]["held_corners"][free]
-            what = "corner" if h >= 0 else ("no cloth" if s.get("ok") is False else "off corner")
-            out[(r.get("cloth"), s["action"], STATE_NAMES[t])][what] += 1
+            out[(r.get("cloth"), s["action"], STATE_NAMES[t])][grasp_result(s, free)] += 1
     return out
 
 

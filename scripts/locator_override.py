@@ -103,21 +103,17 @@ def table(d: dict, bands) -> list[str]:
 def override_grasps(paths) -> list[tuple]:
     """(cloth, seed, true state, read state, held, unfolded) of each grasp locator.override_p made
     in the attempts of paths (held: corner / off corner / no cloth, the free hand after it)."""
-    from attempt_records import records
+    from attempt_records import grasp_result, records, with_free_hand
     from clothsim.states import STATE_NAMES
 
     out = []
     for r in records(paths):
-        free = 1
-        for s in r["steps"]:
-            if s["phase"] == "regrasp" and s["action"] == "release":
-                free = 1 - free            # the hands swap roles
+        for free, s in with_free_hand(r["steps"]):
             if s["phase"] != "analyse" or s["action"] != "grasp" or "locator.override_p" not in (s.get("note") or ""):
                 continue
             side = s["side"]
             name = lambda k: STATE_NAMES[s[k][side]] if side in s.get(k, {}) else "-"
-            h = s["after"]["held_corners"][free] if "after" in s else None
-            held = "-" if h is None else ("corner" if h >= 0 else ("no cloth" if s.get("ok") is False else "off corner"))
+            held = grasp_result(s, free) if "after" in s else "-"
             out.append((r.get("cloth"), r["seed"], name("true"), name("pred"), held, bool(r["unfolded"])))
     return out
 

@@ -433,11 +433,8 @@ class FoldingPolicy:
         if best.state != FORWARD_HIDDEN:
             self.looked = False
         if best.state in (REAL_CORNER, FORWARD_VISIBLE):
-            px = self.inward(best.corner, mask, inward)
-            self.phase = "grasp_check"
             pct = g.get("depth_percentile_visible") if best.state == FORWARD_VISIBLE else None
-            return Decision(_action("grasp", F, n_path, target=self.to_world(px, obs, mask, pct)), "grasp", "analyse",
-                            a, best.side, [px], best.reason)
+            return self._grasp(obs, a, best.side, best.corner, n_path, best.reason, pct)
         if best.state == FORWARD_HIDDEN:
             pts, world = self.follow_path(best.path, obs, mask, inward, n_path)
             self.phase = "follow_check"
@@ -462,17 +459,20 @@ class FoldingPolicy:
         grabs = [l for l in cand if l.grab is not None]
         return max(grabs, key=lambda l: (l.side != self.avoid_side, l.grab_p)) if grabs else None
 
-    def _grasp_override(self, obs, a: dict, lat, n_path: int) -> Decision:
-        """Grasp the free corner the locator is sure of at lateral point lat (as a visible corner's
-        grasp: the misses' inward steps, the grasp check)."""
-        g = self.cfg["grasp"]
-        px = self.inward(lat.grab, a["mask"], int(g["inward_px"]) * (1 + self.misses))
-        self.acted_side, self.shakes, self.looked = lat.side, 0, False
+    def _grasp(self, obs, a: dict, side: str, corner, n_path: int, note: str, percentile=None) -> Decision:
+        """Grasp image point corner with the free hand: moved into the cloth by inward_px per
+        grasp that found no cloth in a row (each miss aims further in), then the grasp check."""
+        px = self.inward(corner, a["mask"], int(self.cfg["grasp"]["inward_px"]) * (1 + self.misses))
         self.phase = "grasp_check"
-        return Decision(_action("grasp", self.free, n_path, target=self.to_world(px, obs, a["mask"])), "grasp",
-                        "analyse", a, lat.side, [px],
-                        lat.reason + f"; the corner locator sees a free corner (p {lat.grab_p:.2f} >= "
-                                     f"locator.override_p): grasp its peak instead")
+        target = self.to_world(px, obs, a["mask"], percentile)
+        return Decision(_action("grasp", self.free, n_path, target=target), "grasp", "analyse", a, side, [px], note)
+
+    def _grasp_override(self, obs, a: dict, lat, n_path: int) -> Decision:
+        """Grasp the free corner the locator is sure of at lateral point lat, as a real corner's grasp."""
+        self.acted_side, self.shakes, self.looked = lat.side, 0, False
+        return self._grasp(obs, a, lat.side, lat.grab, n_path,
+                           lat.reason + f"; the corner locator sees a free corner (p {lat.grab_p:.2f} >= "
+                                        f"locator.override_p): grasp its peak instead")
 
     def _unsure(self, lat) -> bool:
         """(policy.look_again.min_p) lat's learned reading is one to act on, but less probable than
