@@ -13,7 +13,7 @@ With --follow-edge, each Follow-Edge that the analysis chose is scored too: the 
 (m) of the slide's pinches to the nearest free corner adjacent to the held one (first pinch,
 closest, last) and what the hand holds after the slide.
 With --depth-rules, each grasp is also replayed in thought with other depth rules for the target
-(policy.grasp.depth_percentile : depth_window_px): the world's own vertex pick on the cloth as it
+(policy.grasp.depth_percentile : depth_window_px, or `near`: policy.grasp.depth_rule nearest): the world's own vertex pick on the cloth as it
 hangs before the grasp, scored as the world scores a held corner (the gripper does not touch the
 cloth on its way, so the pick is what the grasp would take).
 
@@ -79,11 +79,15 @@ def replay(env, ctl, dec, obs, rules) -> dict:
     tol = env.cfg["world"]["success"]["corner_tol"]
     out = {}
     try:
-        for pct, win in rules:
-            g["depth_percentile"], g["depth_window_px"] = pct, win
+        for rule in rules:
+            if rule == "near":
+                g["depth_rule"] = "nearest"
+            else:
+                g["depth_rule"] = "percentile"
+                g["depth_percentile"], g["depth_window_px"] = rule
             t = ctl.policy.to_world(dec.pixels[0], obs, dec.analysis["mask"])
             patch = rb._pick_vertices(t)
-            out[f"{pct:g}:{win}"] = bool(len(patch)) and held_corners(sc, [patch], tol)[0] >= 0
+            out["near" if rule == "near" else f"{rule[0]:g}:{rule[1]}"] = bool(len(patch)) and held_corners(sc, [patch], tol)[0] >= 0
     finally:
         g.clear()
         g.update(keep)
@@ -158,7 +162,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default="100000-100019")
     ap.add_argument("--method", default="oracle")
     ap.add_argument("--csv", default=None)
-    ap.add_argument("--depth-rules", default="", help="percentile:window_px,... to replay each grasp with")
+    ap.add_argument("--depth-rules", default="", help="percentile:window_px or near (grasp.depth_rule: nearest),... "
+                    "to replay each grasp with")
     ap.add_argument("--follow-edge", action="store_true", help="also score each Follow-Edge's slide")
     ap.add_argument("overrides", nargs="*", help="evaluate config overrides, e.g. policy.grasp.push_in=0.0")
     a = ap.parse_args(argv)
@@ -169,7 +174,7 @@ def main(argv=None) -> int:
     Robot._pick_vertices = _recording_pick
     Robot._attach = _recording_attach
     follows = [] if a.follow_edge else None
-    rules = [(float(p), int(w)) for p, w in (r.split(":") for r in a.depth_rules.split(",") if r)]
+    rules = [r if r == "near" else (float(r.split(":")[0]), int(r.split(":")[1])) for r in a.depth_rules.split(",") if r]
     rows = []
     for s in seeds(a.seeds):
         r = grasp_rows(env, ctl, s, a.cloth, rules, follows)
@@ -177,7 +182,8 @@ def main(argv=None) -> int:
         for x in r:
             print(f"{s} {x['true']:>16} pred {x['pred']:>16} img {x['img_px']:5.1f}px {x['img_m']:.3f}m "
                   f"ray {x['ray_m']:+.3f} d3 {x['d3_m']:.3f} near {x['near_mat_m']:.3f} held {x['held_corner']} patch {x.get('patch_mat_m', -1):.3f} "
-                  f"moved {x.get('moved_m', -1):.3f}",
+                  f"moved {x.get('moved_m', -1):.3f}"
+                  + "".join(f" {k} {v}" for k, v in x.items() if k.startswith("rule ")),
                   flush=True)
     ok = [x for x in rows if x["true"] == x["pred"] and x["held_corner"] is not None]
     for st in sorted({x["true"] for x in ok}):
