@@ -55,6 +55,9 @@ locator:                 # (pattern: learned) the corner to grasp from the corne
                          # (scripts/locator_override.py). 0.95 was chosen on the training towel's held-out
                          # points; on seeds 100120-100149 it fired 4 times (b: 29/30 unfolded against 27),
                          # which missed the rule fixed before the run (docs/locator_override_p30.txt)
+  override_states: [folded_backward, forward_hidden, unknown]   # the readings override_p may overrule.
+                         # On b's 100150-100249 its grasps on points read backward held a corner 0 of 6,
+                         # on points read hidden 13 of 17 (docs/locator_override_b_s100150_249.txt)
 wait:                    # (this project's addition) a frame taken while the cloth still moved (the
                          # Env's settled flag: world.settle's max_time ran out) is not analysed: the
                          # robot waits (an Env Wait, one more settle) and looks again, up to max_waits
@@ -71,6 +74,11 @@ grasp:
                          # thin flap can fill less than a quarter of the window: 0 takes the nearest
                          # layer. Not the default: it was measured on test-cloth grasps only
                          # (docs/grasp_miss_*.txt; README "Where c's and b's grasps fail")
+  depth_rule: percentile # percentile (depth_percentile over the depth_window_px window) or nearest: the
+                         # depth of the in-band cloth pixel nearest the target (median of ties). Where the
+                         # sheet is seen nearly edge-on, as at a large cloth's corner on the silhouette's
+                         # side, the window spans centimetres of depth and its percentile reads a layer beside
+                         # the target (README "The grasp target's depth")
   push_in: 0.004         # m along the viewing ray: the sensor sees the cloth's front face
   inward_px: 2           # image targets are moved this far toward the cloth's centroid
   max_misses: 3          # grasps in a row that find no cloth (each aims further in) before a Shake

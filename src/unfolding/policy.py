@@ -154,6 +154,17 @@ def read_state(p, min_hidden=None) -> tuple:
     return state, ""
 
 
+OVERRIDE_STATES = ("folded_backward", "forward_hidden", "unknown")
+
+
+def override_states(names) -> set:
+    """policy.locator.override_states -> the state ids the locator override may overrule (those
+    without a corner of their own to grasp); a name outside OVERRIDE_STATES is refused."""
+    if isinstance(names, str) or not all(n in OVERRIDE_STATES for n in names or ()):
+        raise ValueError(f"policy.locator.override_states must be a list of {', '.join(OVERRIDE_STATES)}, got {names!r}")
+    return {STATE_NAMES.index(n) for n in names}
+
+
 def check_taper(taper) -> None:
     """policy.verify.taper is null or names both of its thresholds (a clear error, not a KeyError
     after the first Unfold)."""
@@ -231,6 +242,9 @@ class FoldingPolicy:
         op = (cfg.get("locator") or {}).get("override_p")
         if op is not None and not (isinstance(op, (int, float)) and 0.0 < float(op) <= 1.0):
             raise ValueError(f"policy.locator.override_p must be null or a probability in (0, 1], got {op!r}")
+        self.override_states = override_states((cfg.get("locator") or {}).get("override_states", OVERRIDE_STATES))
+        if cfg["grasp"].get("depth_rule", "percentile") not in ("percentile", "nearest"):
+            raise ValueError(f"policy.grasp.depth_rule must be percentile or nearest, got {cfg['grasp']['depth_rule']!r}")
         span_symmetry(1.0, 1.0, cfg["verify"].get("span_ref_m"))     # a bad span_ref_m fails here, not at the first Unfold
         self.state_model = state_model
         self.locator = locator
@@ -257,8 +271,9 @@ class FoldingPolicy:
     def to_world(self, px, obs, mask, percentile: float | None = None) -> np.ndarray:
         """Image point -> world point: a low percentile of the depth of the cloth pixels around it
         (flying pixels at the silhouette lie behind the cloth; `percentile`, default
-        grasp.depth_percentile), pushed into the cloth along the viewing ray by push_in (the
-        sensor sees the cloth's front face)."""
+        grasp.depth_percentile), or (grasp.depth_rule: nearest) the depth of the in-band cloth
+        pixel nearest to it, pushed into the cloth along the viewing ray by push_in (the sensor
+        sees the cloth's front face)."""
         g = self.cfg["grasp"]
         pct = float(g["depth_percentile"] if percentile is None else percentile)
         depth, K, T = obs["depth"], obs["intrinsics"].astype(float), obs["extrinsics"].astype(float)
@@ -267,21 +282,34 @@ class FoldingPolicy:
         w = int(g["depth_window_px"])
         r0, r1, c0, c1 = max(r - w, 0), min(r + w + 1, H), max(c - w, 0), min(c + w + 1, W)
         win, m = depth[r0:r1, c0:c1], mask[r0:r1, c0:c1] & (depth[r0:r1, c0:c1] > 0)
-        if m.any():
+        if g.get("depth_rule", "percentile") == "nearest":
+            # where the sheet is seen nearly edge-on (a corner at the silhouette's side), the
+            # window spans centimetres of depth, and its percentile lands on a layer beside the target
+            rr, cc = self._band_pixels(obs, mask)
+            d2 = (rr - r) ** 2 + (cc - c) ** 2
+            near = d2 == d2.min()
+            z = float(np.median(depth[rr[near], cc[near]]))
+        elif m.any():
             z = float(np.percentile(win[m], pct))
         else:
             # off the cloth: the nearest cloth pixel's depth, among those in the depth band
             # Z_EE +- gamma. The silhouette's closing fills in pixels of background depth, metres
             # behind the cloth: one of them aimed a Follow-Edge's extension 3.6 m behind the towel
-            z_ee = z_ee_from(obs["extrinsics"], obs["gripper_poses"][self.holder])
-            cloth = mask & (depth > 0)
-            band = cloth & (np.abs(depth - z_ee) <= self.gamma)
-            rr, cc = np.nonzero(band if band.any() else cloth)
+            rr, cc = self._band_pixels(obs, mask)
             k = int(np.argmin((rr - r) ** 2 + (cc - c) ** 2))
             z = float(depth[rr[k], cc[k]])
         p = backproject(np.array([[c, r]], float), np.array([z]), K, T)[0]
         ray = p - T[:3, 3]
         return p + ray / np.linalg.norm(ray) * float(g["push_in"])
+
+    def _band_pixels(self, obs, mask) -> tuple:
+        """(rows, cols) of the silhouette's pixels with a depth in the band Z_EE +- gamma (all its
+        pixels with a depth when none is in the band)."""
+        depth = obs["depth"]
+        z_ee = z_ee_from(obs["extrinsics"], obs["gripper_poses"][self.holder])
+        cloth = mask & (depth > 0)
+        band = cloth & (np.abs(depth - z_ee) <= self.gamma)
+        return np.nonzero(band if band.any() else cloth)
 
     def inward(self, px, mask, n_px: int):
         """Move an image point n_px toward the cloth's centroid so that it lands on the cloth."""
@@ -546,7 +574,7 @@ class FoldingPolicy:
                           + (f"; {where}" if where else "") + doubt)
             lat.present = round(float(found[side][1]), 4) if side in found else None
             lat.grab = lat.grab_p = None
-            if over is not None and state in (BACKWARD, FORWARD_HIDDEN, UNKNOWN) and side in found \
+            if over is not None and state in self.override_states and side in found \
                     and found[side][1] >= float(over) and "geometry" in a:
                 # any free corner adjacent to the held one will do, the point's own or the other
                 lat.grab = self.locator_target(a, found[side])[0]
