@@ -13,7 +13,7 @@ With --follow-edge, each Follow-Edge that the analysis chose is scored too: the 
 (m) of the slide's pinches to the nearest free corner adjacent to the held one (first pinch,
 closest, last) and what the hand holds after the slide.
 With --depth-rules, each grasp is also replayed in thought with other depth rules for the target
-(policy.grasp.depth_percentile : depth_window_px, or `near`: policy.grasp.depth_rule nearest): the world's own vertex pick on the cloth as it
+(policy.grasp.depth_percentile : depth_window_px): the world's own vertex pick on the cloth as it
 hangs before the grasp, scored as the world scores a held corner (the gripper does not touch the
 cloth on its way, so the pick is what the grasp would take).
 
@@ -80,14 +80,10 @@ def replay(env, ctl, dec, obs, rules) -> dict:
     out = {}
     try:
         for rule in rules:
-            if rule == "near":
-                g["depth_rule"] = "nearest"
-            else:
-                g["depth_rule"] = "percentile"
-                g["depth_percentile"], g["depth_window_px"] = rule
+            g["depth_percentile"], g["depth_window_px"] = rule
             t = ctl.policy.to_world(dec.pixels[0], obs, dec.analysis["mask"])
             patch = rb._pick_vertices(t)
-            out["near" if rule == "near" else f"{rule[0]:g}:{rule[1]}"] = bool(len(patch)) and held_corners(sc, [patch], tol)[0] >= 0
+            out[f"{rule[0]:g}:{rule[1]}"] = bool(len(patch)) and held_corners(sc, [patch], tol)[0] >= 0
     finally:
         g.clear()
         g.update(keep)
@@ -162,11 +158,17 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default="100000-100019")
     ap.add_argument("--method", default="oracle")
     ap.add_argument("--csv", default=None)
-    ap.add_argument("--depth-rules", default="", help="percentile:window_px or near (grasp.depth_rule: nearest),... "
+    ap.add_argument("--depth-rules", default="", help="percentile:window_px,... "
                     "to replay each grasp with")
     ap.add_argument("--follow-edge", action="store_true", help="also score each Follow-Edge's slide")
     ap.add_argument("overrides", nargs="*", help="evaluate config overrides, e.g. policy.grasp.push_in=0.0")
     a = ap.parse_args(argv)
+    rules = []
+    for r in (x for x in a.depth_rules.split(",") if x):
+        try:
+            rules.append((float(r.split(":")[0]), int(r.split(":")[1])))
+        except (ValueError, IndexError):
+            ap.error(f"--depth-rules: expected percentile:window_px items such as 25:3,0:1, got {r!r}")
     setup = episode_setup(a.cloth, a.method, a.overrides)
     if setup is None:
         return 2
@@ -174,7 +176,6 @@ def main(argv=None) -> int:
     Robot._pick_vertices = _recording_pick
     Robot._attach = _recording_attach
     follows = [] if a.follow_edge else None
-    rules = [r if r == "near" else (float(r.split(":")[0]), int(r.split(":")[1])) for r in a.depth_rules.split(",") if r]
     rows = []
     for s in seeds(a.seeds):
         r = grasp_rows(env, ctl, s, a.cloth, rules, follows)

@@ -1091,46 +1091,6 @@ def test_visible_corner_depth_rule_takes_the_flap_in_front(eval_cfg):
     assert pol.to_world((c, r), obs, mask, 0)[2] == pytest.approx(0.62 + push, abs=1e-3)
 
 
-def test_nearest_depth_rule_reads_the_target_pixel_on_a_sheet_seen_edge_on(eval_cfg):
-    """grasp.depth_rule: nearest. A sheet seen nearly edge-on (its depth falls 1 cm per column
-    toward the silhouette's side): the window's 25th percentile reads the nearer columns, 2 cm in
-    front of the target, and the nearest rule reads the target pixel's own depth. A flying pixel
-    out of the band Z_EE +- gamma is never read; off the cloth both rules take the nearest band pixel;
-    an unknown rule is refused by name."""
-    from unfolding.policy import FoldingPolicy
-
-    pc = eval_cfg["policy"]
-    gamma = eval_cfg["world"]["labels"]["gamma"]
-    w = int(pc["grasp"]["depth_window_px"])
-    depth = np.zeros((60, 80), np.float32)
-    cols = np.arange(10, 70)
-    depth[10:50, 10:70] = 0.80 + 0.01 * (cols - 10)[None, :]     # 0.80 m at column 10 .. 1.39 m at 69
-    poses = np.zeros((2, 7), np.float32)
-    poses[:, 3] = 1
-    poses[0, :3] = [0.0, -0.05, 1.0]        # the presenting hand: Z_EE = 1.0 m
-    obs = {"depth": depth, "intrinsics": np.array([[365.5, 0, 40], [0, 365.5, 30], [0, 0, 1]], np.float32),
-           "extrinsics": np.eye(4, dtype=np.float32), "gripper_poses": poses}
-    mask = depth > 0
-    push = float(pc["grasp"]["push_in"])
-    r, c = 30, 40
-    own = float(depth[r, c])
-    near_cfg = dict(pc, grasp=dict(pc["grasp"], depth_rule="nearest"))
-    window = FoldingPolicy(pc, gamma).to_world((c, r), obs, mask)[2]
-    nearest = FoldingPolicy(near_cfg, gamma).to_world((c, r), obs, mask)[2]
-    assert window == pytest.approx(np.percentile(depth[r - w:r + w + 1, c - w:c + w + 1], pc["grasp"]["depth_percentile"]) + push, abs=1e-3)
-    assert window < own + push - 0.01
-    assert nearest == pytest.approx(own + push, abs=1e-3)
-    depth2 = depth.copy()
-    depth2[r, c] = 3.0                      # a flying pixel on the target, metres behind: out of the band
-    nb = np.median([depth[r - 1, c], depth[r + 1, c], depth[r, c - 1], depth[r, c + 1]])
-    assert FoldingPolicy(near_cfg, gamma).to_world((c, r), dict(obs, depth=depth2), mask)[2] == pytest.approx(nb + push, abs=1e-3)
-    row = 10 - w - 3                        # above the cloth: both rules take the nearest band pixel
-    assert FoldingPolicy(near_cfg, gamma).to_world((c, row), obs, mask)[2] == pytest.approx(
-        FoldingPolicy(pc, gamma).to_world((c, row), obs, mask)[2], abs=1e-6)
-    with pytest.raises(ValueError, match="policy.grasp.depth_rule must be percentile or nearest"):
-        FoldingPolicy(dict(pc, grasp=dict(pc["grasp"], depth_rule="median")), gamma)
-
-
 @pytest.mark.parametrize("state,expect", [(FORWARD_VISIBLE, 0.0), (REAL_CORNER, None)])
 def test_visible_corner_grasp_uses_its_depth_rule(world, eval_cfg, monkeypatch, state, expect):
     w, cfg = world

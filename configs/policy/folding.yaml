@@ -74,11 +74,6 @@ grasp:
                          # thin flap can fill less than a quarter of the window: 0 takes the nearest
                          # layer. Not the default: it was measured on test-cloth grasps only
                          # (docs/grasp_miss_*.txt; README "Where c's and b's grasps fail")
-  depth_rule: percentile # percentile (depth_percentile over the depth_window_px window) or nearest: the
-                         # depth of the in-band cloth pixel nearest the target (median of ties). Where the
-                         # sheet is seen nearly edge-on, as at a large cloth's corner on the silhouette's
-                         # side, the window spans centimetres of depth and its percentile reads a layer beside
-                         # the target (README "The grasp target's depth")
   push_in: 0.004         # m along the viewing ray: the sensor sees the cloth's front face
   inward_px: 2           # image targets are moved this far toward the cloth's centroid
   max_misses: 3          # grasps in a row that find no cloth (each aims further in) before a Shake

@@ -243,8 +243,6 @@ class FoldingPolicy:
         if op is not None and not (isinstance(op, (int, float)) and 0.0 < float(op) <= 1.0):
             raise ValueError(f"policy.locator.override_p must be null or a probability in (0, 1], got {op!r}")
         self.override_states = override_states((cfg.get("locator") or {}).get("override_states", OVERRIDE_STATES))
-        if cfg["grasp"].get("depth_rule", "percentile") not in ("percentile", "nearest"):
-            raise ValueError(f"policy.grasp.depth_rule must be percentile or nearest, got {cfg['grasp']['depth_rule']!r}")
         span_symmetry(1.0, 1.0, cfg["verify"].get("span_ref_m"))     # a bad span_ref_m fails here, not at the first Unfold
         self.state_model = state_model
         self.locator = locator
@@ -271,9 +269,8 @@ class FoldingPolicy:
     def to_world(self, px, obs, mask, percentile: float | None = None) -> np.ndarray:
         """Image point -> world point: a low percentile of the depth of the cloth pixels around it
         (flying pixels at the silhouette lie behind the cloth; `percentile`, default
-        grasp.depth_percentile), or (grasp.depth_rule: nearest) the depth of the in-band cloth
-        pixel nearest to it, pushed into the cloth along the viewing ray by push_in (the sensor
-        sees the cloth's front face)."""
+        grasp.depth_percentile), pushed into the cloth along the viewing ray by push_in (the
+        sensor sees the cloth's front face)."""
         g = self.cfg["grasp"]
         pct = float(g["depth_percentile"] if percentile is None else percentile)
         depth, K, T = obs["depth"], obs["intrinsics"].astype(float), obs["extrinsics"].astype(float)
@@ -282,14 +279,7 @@ class FoldingPolicy:
         w = int(g["depth_window_px"])
         r0, r1, c0, c1 = max(r - w, 0), min(r + w + 1, H), max(c - w, 0), min(c + w + 1, W)
         win, m = depth[r0:r1, c0:c1], mask[r0:r1, c0:c1] & (depth[r0:r1, c0:c1] > 0)
-        if g.get("depth_rule", "percentile") == "nearest":
-            # where the sheet is seen nearly edge-on (a corner at the silhouette's side), the
-            # window spans centimetres of depth, and its percentile lands on a layer beside the target
-            rr, cc = self._band_pixels(obs, mask)
-            d2 = (rr - r) ** 2 + (cc - c) ** 2
-            near = d2 == d2.min()
-            z = float(np.median(depth[rr[near], cc[near]]))
-        elif m.any():
+        if m.any():
             z = float(np.percentile(win[m], pct))
         else:
             # off the cloth: the nearest cloth pixel's depth, among those in the depth band
