@@ -8,6 +8,10 @@ other, so they are not independent: the attempt is the unit that is resampled.
     python scripts/compare_attempts.py docs/attempts_fresh60_abcd.csv docs/attempts_state_recipe_p60.csv --seeds 100020-100059
 
 Only the (cloth, method, seed) rows present in both files count; the first file is the baseline.
+Below the table, per cloth and method, the attempts whose action sequence changed, each judged
+better (failed -> unfolded, or both unfolded in fewer actions), worse (the reverse) or a tie, with
+the one-sided exact sign test p that better outnumbers worse by chance (ties dropped): the rule the
+pre-registrations in docs/locator_override_*prereg.txt judge by.
 """
 from __future__ import annotations
 
@@ -28,6 +32,39 @@ def sign_test(b: int, c: int) -> float:
         return 1.0
     k = min(b, c)
     return min(1.0, 2 * sum(comb(n, i) for i in range(k + 1)) / 2 ** n)
+
+
+def sign_test_greater(b: int, c: int) -> float:
+    """One-sided exact binomial p of at least b successes in b + c fair trials (ties dropped)."""
+    n = b + c
+    return 1.0 if n == 0 else sum(comb(n, i) for i in range(b, n + 1)) / 2 ** n
+
+
+def judge(base: dict, new: dict) -> str:
+    """better / worse / tie for one seed's base and new attempt rows (new against base)."""
+    ub, un = int(base["unfolded"]), int(new["unfolded"])
+    if ub != un:
+        return "better" if un else "worse"
+    if ub and int(new["actions"]) != int(base["actions"]):
+        return "better" if int(new["actions"]) < int(base["actions"]) else "worse"
+    return "tie"
+
+
+def changed(groups: dict) -> str:
+    """Per (cloth, method): the attempts whose action sequence differs, judged by judge()."""
+    lines = []
+    for (cloth, method), pairs in groups.items():
+        got = {"better": [], "worse": [], "tie": []}
+        for b, n in pairs:
+            if b.get("action_sequence") != n.get("action_sequence"):
+                got[judge(b, n)].append(f"{b['seed']} ({b['actions'] if int(b['unfolded']) else 'failed'}"
+                                        f"->{n['actions'] if int(n['unfolded']) else 'failed'})")
+        k = sum(map(len, got.values()))
+        lines.append(f"{cloth} {method}: {k} of {len(pairs)} attempts changed: better {len(got['better'])}, "
+                     f"worse {len(got['worse'])}, ties {len(got['tie'])}; one-sided sign test p "
+                     f"{sign_test_greater(len(got['better']), len(got['worse'])):.3f}")
+        lines += [f"  {key:6}: {', '.join(v)}" for key, v in got.items() if v]
+    return "\n".join(lines)
 
 
 def paired(base: list[dict], new: list[dict]) -> dict:
@@ -122,6 +159,8 @@ def main(argv=None) -> int:
               + (f" among --seeds {a.seeds}" if keep is not None else ""), file=sys.stderr)
         return 2
     print(table(groups, a.bootstrap, a.seed))
+    print()
+    print(changed(groups))
     return 0
 
 

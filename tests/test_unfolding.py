@@ -1364,6 +1364,36 @@ def test_compare_attempts_pairs_seeds_and_counts_discordant_ones(tmp_path):
     assert sign_test(0, 5) == pytest.approx(2 / 32) and sign_test(3, 3) == 1.0 and sign_test(0, 0) == 1.0
 
 
+def test_compare_attempts_judges_changed_attempts(tmp_path):
+    """compare_attempts.py's changed-attempt lines: only seeds whose action sequence differs count;
+    failed -> unfolded and fewer actions are better, the reverse worse, equal outcome and count or
+    both failed a tie; the one-sided sign test is the binomial tail, hand-computed."""
+    import subprocess
+    import sys
+    from math import comb
+
+    head = "cloth,method,seed,unfolded,coverage,held_corners,correct_all_steps,classified_steps,correct_steps,actions,declared_done,error,action_sequence\n"
+    row = lambda s, u, n, seq: f"b,own,{s},{u},1.0,0 1,0,1,1,{n},1,,{seq}\n"
+    base, new = tmp_path / "base.csv", tmp_path / "new.csv"
+    base.write_text(head + row(1, 0, 30, "x") + row(2, 1, 9, "x") + row(3, 1, 5, "x") + row(4, 1, 7, "x y")
+                    + row(5, 0, 30, "x") + row(6, 1, 4, "same"))
+    new.write_text(head + row(1, 1, 12, "y") + row(2, 1, 6, "y") + row(3, 0, 30, "y") + row(4, 1, 7, "y x")
+                   + row(5, 0, 30, "y") + row(6, 1, 4, "same"))
+    r = subprocess.run([sys.executable, "scripts/compare_attempts.py", str(base), str(new), "--bootstrap", "0"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "b own: 5 of 6 attempts changed: better 2, worse 1, ties 2; one-sided sign test p 0.500" in r.stdout, r.stdout
+    assert "better: 1 (failed->12), 2 (9->6)" in r.stdout and "worse : 3 (5->failed)" in r.stdout, r.stdout
+    assert "tie   : 4 (7->7), 5 (failed->failed)" in r.stdout and "6 (" not in r.stdout.split("tie")[-1], r.stdout
+    sys.path.insert(0, "scripts")
+    try:
+        from compare_attempts import sign_test_greater
+    finally:
+        sys.path.remove("scripts")
+    assert sign_test_greater(10, 5) == pytest.approx(sum(comb(15, i) for i in range(10, 16)) / 2 ** 15)
+    assert sign_test_greater(5, 0) == pytest.approx(1 / 32) and sign_test_greater(0, 0) == 1.0
+
+
 def test_state_confidence_coverage_counts_kept_points():
     """scripts/state_confidence.py's coverage: the share kept and the accuracy of the kept points at
     each threshold, hand-counted; mismatched shapes are named."""
