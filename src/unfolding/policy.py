@@ -285,21 +285,15 @@ class FoldingPolicy:
             # off the cloth: the nearest cloth pixel's depth, among those in the depth band
             # Z_EE +- gamma. The silhouette's closing fills in pixels of background depth, metres
             # behind the cloth: one of them aimed a Follow-Edge's extension 3.6 m behind the towel
-            rr, cc = self._band_pixels(obs, mask)
+            z_ee = z_ee_from(obs["extrinsics"], obs["gripper_poses"][self.holder])
+            cloth = mask & (depth > 0)
+            band = cloth & (np.abs(depth - z_ee) <= self.gamma)
+            rr, cc = np.nonzero(band if band.any() else cloth)
             k = int(np.argmin((rr - r) ** 2 + (cc - c) ** 2))
             z = float(depth[rr[k], cc[k]])
         p = backproject(np.array([[c, r]], float), np.array([z]), K, T)[0]
         ray = p - T[:3, 3]
         return p + ray / np.linalg.norm(ray) * float(g["push_in"])
-
-    def _band_pixels(self, obs, mask) -> tuple:
-        """(rows, cols) of the silhouette's pixels with a depth in the band Z_EE +- gamma (all its
-        pixels with a depth when none is in the band)."""
-        depth = obs["depth"]
-        z_ee = z_ee_from(obs["extrinsics"], obs["gripper_poses"][self.holder])
-        cloth = mask & (depth > 0)
-        band = cloth & (np.abs(depth - z_ee) <= self.gamma)
-        return np.nonzero(band if band.any() else cloth)
 
     def inward(self, px, mask, n_px: int):
         """Move an image point n_px toward the cloth's centroid so that it lands on the cloth."""
