@@ -114,7 +114,8 @@ def test_train_export_and_runtime_agree(tiny_dataset, tmp_path):  # noqa: F811
     from clothsim.configs import compose
     from unfolding.controller import OracleController
 
-    ec = OmegaConf.to_container(compose("evaluate", [f"models.corner_state={onnx_path}", "policy.locator.states=[]"]),
+    ec = OmegaConf.to_container(compose("evaluate", [f"models.corner_state={onnx_path}", "policy.locator.states=[]",
+                                                  "policy.locator.override_p=null"]),
                                 resolve=True)
     assert ec["policy"]["pattern"] == "learned"
     ec["policy"]["corners"].update(ccfg)

@@ -882,8 +882,8 @@ def test_learned_pattern_needs_its_model(eval_cfg):
     # locator.override_p needs the locator even when it names no pattern's corner, and the learned pattern
     with pytest.raises(ValueError, match="models.corner_locator"):
         locator_model({"corner_locator": None}, {"pattern": "learned", "locator": {"states": [], "override_p": 0.95}})
-    with pytest.raises(ValueError, match="override_p needs policy.pattern=learned"):
-        locator_model({}, {"pattern": "geometric", "locator": {"states": [], "override_p": 0.95}})
+    # the geometric pattern reads no learned state, so it ignores override_p as it ignores locator.states
+    assert locator_model({}, {"pattern": "geometric", "locator": {"states": [], "override_p": 0.95}}) is None
 
 
 def test_grasp_outcomes_follow_the_free_hand_through_a_regrasp(tmp_path):
@@ -1501,7 +1501,9 @@ def test_locator_override_grasps_a_sure_free_corner_instead_of_rotating(world, e
     grasps that found no cloth, the selector acts as before; the side whose grasp just failed to
     unfold goes second."""
     obs, edges, gamma, base = _learned_diamond(world, eval_cfg)
-    assert base["locator"]["override_p"] is None                      # off by default
+    # on by default, for hidden and unknown readings (docs/locator_override_hidden_b_s100350_549.txt)
+    assert base["locator"]["override_p"] == 0.95 and base["locator"]["override_states"] == ["forward_hidden", "unknown"]
+    base = dict(base, locator=dict(base["locator"], override_p=None, override_states=["folded_backward", "forward_hidden", "unknown"]))
     rr, cc = np.nonzero(FoldingPolicy(base, gamma, _StubStates(BACKWARD)).act(obs, edges).analysis["mask"])
     inner = (int(np.median(cc)), int(np.median(rr)))                   # on the cloth, off the excluded corners
     loc = lambda pl, pr: _StubLocator({"left": (inner, pl), "right": (inner, pr)})
@@ -1534,8 +1536,7 @@ def test_locator_override_grasps_a_sure_free_corner_instead_of_rotating(world, e
     for bad in (0.0, 1.5, "sure"):
         with pytest.raises(ValueError, match="policy.locator.override_p must be null or a probability"):
             FoldingPolicy(dict(base, locator=dict(base["locator"], override_p=bad)), gamma)
-    # locator.override_states: only the readings listed are overruled (the default lists all three)
-    assert base["locator"]["override_states"] == ["folded_backward", "forward_hidden", "unknown"]
+    # locator.override_states: only the readings listed are overruled
     only_hidden = dict(on, locator=dict(on["locator"], override_states=["forward_hidden", "unknown"]))
     d = FoldingPolicy(only_hidden, gamma, _StubStates(BACKWARD), loc(0.99, 0.99)).act(obs, edges)
     assert d.name == "rotate", d.note

@@ -47,17 +47,19 @@ locator:                 # (pattern: learned) the corner to grasp from the corne
                          # real corners (the lateral point: 92.2 %) and 98.4 % of visible ones (the
                          # hem's first turn: 42.9 %)
   min_presence: 0.5      # its P(a free corner in the window) below which the hem is followed instead
-  override_p: null       # a lateral point read folded backward, forward hidden or unknown whose locator
-                         # P(a free corner in the window) is at least this is grasped at the locator's peak
-                         # instead of its pattern's Rotate, Follow-Edge or Shake, when no real or visible
-                         # corner is read to grasp (null = off). Success needs adjacent corners, not the
-                         # lateral point's own: any free corner adjacent to the held one in view will do
-                         # (scripts/locator_override.py). 0.95 was chosen on the training towel's held-out
-                         # points; on seeds 100120-100149 it fired 4 times (b: 29/30 unfolded against 27),
-                         # which missed the rule fixed before the run (docs/locator_override_p30.txt)
-  override_states: [folded_backward, forward_hidden, unknown]   # the readings override_p may overrule.
-                         # On b's 100150-100249 its grasps on points read backward held a corner 0 of 6,
-                         # on points read hidden 13 of 17 (docs/locator_override_b_s100150_249.txt)
+  override_p: 0.95       # a lateral point read as one of override_states whose locator P(a free corner in
+                         # the window) is at least this is grasped at the locator's peak instead of its
+                         # pattern's Follow-Edge or Shake, when no real or visible corner is read to grasp
+                         # (null = off; the geometric pattern ignores it). Success needs adjacent corners,
+                         # not the lateral point's own: any free corner adjacent to the held one in view will
+                         # do (scripts/locator_override.py). 0.95 was chosen on the training towel's held-out
+                         # points (docs/locator_override_heldout24.txt). The default since the twenty-seventh
+                         # session: on b's fresh 100350-100549 it unfolded 194/200 against 184 (27 changed
+                         # attempts better, 4 worse; docs/locator_override_hidden_b_s100350_549.txt)
+  override_states: [forward_hidden, unknown]   # the readings override_p may overrule (of folded_backward,
+                         # forward_hidden, unknown). On b's 100150-100249 its grasps on points read backward
+                         # held a corner 0 of 6 (docs/locator_override_b_s100150_249.txt), so they are not
+                         # overruled: the free corner the locator sees there lies behind the sheet
 wait:                    # (this project's addition) a frame taken while the cloth still moved (the
                          # Env's settled flag: world.settle's max_time ran out) is not analysed: the
                          # robot waits (an Env Wait, one more settle) and looks again, up to max_waits

@@ -95,12 +95,9 @@ def state_model(models: dict, policy: dict, threads=None):
 
 def locator_model(models: dict, policy: dict, threads=None):
     """The learned corner locator when policy.locator.states names patterns or
-    policy.locator.override_p is set (with the learned pattern) and models.corner_locator is set;
-    None (follow the hem, corners.locate) otherwise."""
+    policy.locator.override_p is set, with the learned pattern (the geometric one reads no learned
+    state and ignores both); None (follow the hem, corners.locate) otherwise."""
     lc = policy.get("locator") or {}
-    if lc.get("override_p") is not None and policy.get("pattern", "geometric") == "geometric":
-        raise ValueError("policy.locator.override_p needs policy.pattern=learned (it overrides the learned "
-                         "reading's action); set it to null for the geometric pattern")
     if policy.get("pattern", "geometric") == "geometric" or not (lc.get("states") or lc.get("override_p") is not None):
         return None
     from clothsim.states import STATE_NAMES
