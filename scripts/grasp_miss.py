@@ -79,11 +79,11 @@ def replay(env, ctl, dec, obs, rules) -> dict:
     tol = env.cfg["world"]["success"]["corner_tol"]
     out = {}
     try:
-        for rule in rules:
-            g["depth_percentile"], g["depth_window_px"] = rule
+        for pct, win in rules:
+            g["depth_percentile"], g["depth_window_px"] = pct, win
             t = ctl.policy.to_world(dec.pixels[0], obs, dec.analysis["mask"])
             patch = rb._pick_vertices(t)
-            out[f"{rule[0]:g}:{rule[1]}"] = bool(len(patch)) and held_corners(sc, [patch], tol)[0] >= 0
+            out[f"{pct:g}:{win}"] = bool(len(patch)) and held_corners(sc, [patch], tol)[0] >= 0
     finally:
         g.clear()
         g.update(keep)
@@ -158,16 +158,16 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default="100000-100019")
     ap.add_argument("--method", default="oracle")
     ap.add_argument("--csv", default=None)
-    ap.add_argument("--depth-rules", default="", help="percentile:window_px,... "
-                    "to replay each grasp with")
+    ap.add_argument("--depth-rules", default="", help="percentile:window_px,... to replay each grasp with")
     ap.add_argument("--follow-edge", action="store_true", help="also score each Follow-Edge's slide")
     ap.add_argument("overrides", nargs="*", help="evaluate config overrides, e.g. policy.grasp.push_in=0.0")
     a = ap.parse_args(argv)
     rules = []
     for r in (x for x in a.depth_rules.split(",") if x):
         try:
-            rules.append((float(r.split(":")[0]), int(r.split(":")[1])))
-        except (ValueError, IndexError):
+            p, w = r.split(":")
+            rules.append((float(p), int(w)))
+        except ValueError:
             ap.error(f"--depth-rules: expected percentile:window_px items such as 25:3,0:1, got {r!r}")
     setup = episode_setup(a.cloth, a.method, a.overrides)
     if setup is None:

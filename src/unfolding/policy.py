@@ -239,10 +239,11 @@ class FoldingPolicy:
             raise ValueError(f"policy.look_again.min_p must be null or a probability in (0, 1], got {la!r}")
         if cfg["look_again"]["rank"] not in ("confidence", "action"):
             raise ValueError(f"policy.look_again.rank must be confidence or action, got {cfg['look_again']['rank']!r}")
-        op = (cfg.get("locator") or {}).get("override_p")
+        lc = cfg.get("locator") or {}
+        op = lc.get("override_p")
         if op is not None and not (isinstance(op, (int, float)) and 0.0 < float(op) <= 1.0):
             raise ValueError(f"policy.locator.override_p must be null or a probability in (0, 1], got {op!r}")
-        self.override_states = override_states((cfg.get("locator") or {}).get("override_states", OVERRIDE_STATES))
+        self.override_states = override_states(lc.get("override_states", OVERRIDE_STATES))
         span_symmetry(1.0, 1.0, cfg["verify"].get("span_ref_m"))     # a bad span_ref_m fails here, not at the first Unfold
         self.state_model = state_model
         self.locator = locator
