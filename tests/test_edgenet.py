@@ -174,6 +174,34 @@ def test_train_fast_dev_run(model, tiny_dataset, tmp_path):
     assert not list(tmp_path.rglob("*.ckpt")) and not list(tmp_path.rglob("*.onnx"))
 
 
+def test_extra_dirs_train_only_and_keep_the_validation_split(tiny_dataset, tmp_path):
+    import shutil
+
+    import hydra
+
+    from clothsim.configs import compose
+
+    def dm(*extra):
+        cfg = compose("train", [f"dataset_dir={tiny_dataset}", "datamodule.progress=false", "model=edge_unet", *extra])
+        d = hydra.utils.instantiate(cfg.datamodule)
+        d.setup()
+        return d
+
+    # a copy of the dataset stands in for another generation seed's
+    other = tmp_path / "other"
+    shutil.copytree(tiny_dataset, other)
+    base, more = dm(), dm(f"datamodule.extra_dirs=[{other}]")
+    np.testing.assert_array_equal(more.val_frames.x, base.val_frames.x)
+    assert len(more.train_frames) == len(base.train_frames) + len(base.train_frames) + len(base.val_frames)
+    # the extra dataset's configurations stay distinct from dataset_dir's
+    assert len(np.unique(more.train_frames.config)) == len(np.unique(base.train_frames.config)) + 3
+    # (hydra wraps the datamodule's error; its message names the key and the folder)
+    with pytest.raises(Exception, match="extra_dirs holds dataset_dir itself"):
+        dm(f"datamodule.extra_dirs=[{tiny_dataset}]")
+    with pytest.raises(Exception, match="nowhere holds no cfg_"):
+        dm(f"datamodule.extra_dirs=[{tmp_path / 'nowhere'}]")
+
+
 def test_unknown_config_key_is_an_error(tiny_dataset, tmp_path):
     from hydra.errors import ConfigCompositionException
 

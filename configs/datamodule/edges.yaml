@@ -18,5 +18,6 @@ with_edges: false         # own model: V_d as a second input channel
 scale: null               # e.g. [0.6, 1.25]: random zoom of training crops / patches (V_d re-run)
 relief: false             # with scale: depth relief about Z_EE scaled by the same factor (a cloth s x the size)
 relabel_radius: ${world.labels.label_radius}   # px: a zoomed crop's re-run V_d takes the label of a painted pixel this near
+extra_dirs: []            # more training-towel datasets, training only, e.g. [data/states_train_s1]
 num_workers: 0
 progress: true

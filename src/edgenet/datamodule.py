@@ -199,14 +199,19 @@ class BoxFrames(TorchDataset):
 
 
 class EdgeDataModule(pl.LightningDataModule):
-    """mode = "patches" (local detector) or "crops" (global FCN, own model)."""
+    """mode = "patches" (local detector) or "crops" (global FCN, own model).
+
+    extra_dirs: more datasets of the training towel (other generation seeds), for training only.
+    Validation stays dataset_dir's own split, so a model trained on more configurations is scored
+    on the same held-out frames as one trained without them."""
 
     def __init__(self, *, dataset_dir: str, mode: str, preprocess: dict, seed: int = 0,
                  val_fraction: float = 0.2, max_configurations: int | None = None,
                  max_views: int | None = None, train_configurations: int | None = None, patch: int = 50, crop: int = 160, batch_size: int = 64,
                  train_batches: int = 200, val_patches: int = 8192, val_frames: int = 16,
                  with_edges: bool = False, scale: list | None = None, relief: bool = False,
-                 relabel_radius: float = 2.0, num_workers: int = 0, progress: bool = True):
+                 relabel_radius: float = 2.0, num_workers: int = 0, progress: bool = True,
+                 extra_dirs=()):
         super().__init__()
         if mode not in ("patches", "crops"):
             raise ValueError(f"datamodule mode must be 'patches' or 'crops', got {mode!r}")
@@ -216,6 +221,14 @@ class EdgeDataModule(pl.LightningDataModule):
                        train_batches=train_batches, val_patches=val_patches, val_frames=val_frames,
                        with_edges=with_edges, scale=scale, relief=relief, relabel_radius=relabel_radius,
                        num_workers=num_workers)
+        self.extra_dirs = [Path(d) for d in (extra_dirs or [])]
+        for d in self.extra_dirs:
+            if not any(d.glob("cfg_*.npz")):
+                raise FileNotFoundError(f"datamodule.extra_dirs: {d} holds no cfg_*.npz files (generate it with "
+                                        "python -m clothsim.generate ... out=<it>)")
+            if d.resolve() == self.dataset_dir.resolve():
+                raise ValueError(f"datamodule.extra_dirs holds dataset_dir itself ({d}): its validation "
+                                 "configurations would be trained on")
         self.progress = progress
         self.train_frames = self.val_frames = None
 
@@ -229,6 +242,11 @@ class EdgeDataModule(pl.LightningDataModule):
             # dataset-size studies: fewer training configurations, the same validation ones
             keep = np.unique(self.train_frames.config)[: int(k["train_configurations"])]
             self.train_frames = self.train_frames.subset(np.flatnonzero(np.isin(self.train_frames.config, keep)))
+        if self.extra_dirs:
+            extra = [load_frames(d, self.pp, None, k["max_views"], self.progress) for d in self.extra_dirs]
+            self.train_frames = Frames.concat([self.train_frames, *extra])
+            log.info("extra_dirs: %d more training frames from %s", sum(len(e) for e in extra),
+                     ", ".join(map(str, self.extra_dirs)))
         self.epsilon = edge_epsilon(self.train_frames.labels)
         lab = self.train_frames.labels
         n_p, n_n = int((lab == PHYSICAL).sum()), int((lab == NONPHYSICAL).sum())

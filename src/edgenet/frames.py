@@ -32,6 +32,14 @@ class Frames:
         idx = np.asarray(idx)
         return Frames(**{k: getattr(self, k)[idx] for k in self.__dataclass_fields__})
 
+    @staticmethod
+    def concat(parts: list["Frames"]) -> "Frames":
+        """Frames of several datasets in one; each part's configuration indices are offset by
+        100 000 x its position, so configurations of different datasets stay distinct."""
+        out = {k: np.concatenate([getattr(p, k) for p in parts]) for k in Frames.__dataclass_fields__}
+        out["config"] = np.concatenate([p.config + 100_000 * j for j, p in enumerate(parts)])
+        return Frames(**out)
+
 
 def load_frames(root, pp: Preprocess, configurations=None, views=None, progress: bool = True) -> Frames:
     """Read a generated dataset. `configurations` / `views`: optional caps (first n)."""
