@@ -516,6 +516,21 @@ def test_summary_splits_steps_into_the_acted_point_and_the_other():
     assert (s["points_correct"], s["points_judged"]) == (4, 7)   # the sideless step adds 1 of 2
 
 
+def test_summary_scores_each_attempts_first_classified_step():
+    """The first step with a judged point counts once per attempt (a Wait before it is skipped);
+    an attempt with no judged step counts in neither the numerator nor the denominator."""
+    def step(action, correct):
+        return {"phase": "analyse", "action": action, "side": None, "pred": {}, "true": {}, "judged": [],
+                "correct": correct}
+
+    recs = [_attempt_record("c", s, True, "fp") for s in (1, 2, 3)]
+    recs[0]["steps"] = [step("wait", None), step("grasp", False), step("grasp", True)]   # first judged: wrong
+    recs[1]["steps"] = [step("grasp", True), step("rotate", False)]                      # first judged: right
+    recs[2]["steps"] = [step("wait", None)]                                              # none judged
+    s = summarise(recs)["c/own"]
+    assert (s["first_correct"], s["first_judged"]) == (1, 2)
+
+
 def test_report_merges_runs_counting_each_seed_once(tmp_path, capsys):
     """python -m unfolding.report: a cache holds the lines of older runs beside the new ones and
     two folders may share seeds; each (cloth, method, seed) counts once (the last line), a

@@ -46,6 +46,11 @@ def summarise(results: list) -> dict:
                         c = acted if side == s["side"] else other
                         c[0] += int(s["pred"][side] == s["true"][side])
                         c[1] += 1
+        # each attempt's first classified step: its frame comes before any grasp, rotation or
+        # shake, so a planning change cannot move this rate or its count (the per-step rate
+        # above counts later steps too, and a shorter attempt drops some)
+        first = [next((s["correct"] for s in r["steps"] if s.get("correct") is not None), None) for r in rs]
+        first = [f for f in first if f is not None]
         hidden = [r for r in rs if r["hidden_seen"]]
         matrix = {"both_ok": sum(r["correct_all_steps"] and r["unfolded"] for r in rs),
                   "classif_x_unfold_ok": sum((not r["correct_all_steps"]) and r["unfolded"] for r in rs),
@@ -57,6 +62,7 @@ def summarise(results: list) -> dict:
             "steps_judged": st_n, "steps_correct": st_k, "step_accuracy": wilson(st_k, st_n),
             "points_judged": int(conf.sum()), "points_correct": int(np.trace(conf)),
             "point_accuracy": wilson(int(np.trace(conf)), int(conf.sum())),
+            "first_correct": int(sum(first)), "first_judged": len(first),
             "acted_correct": acted[0], "acted_judged": acted[1],
             "other_correct": other[0], "other_judged": other[1],
             "actions_mean": float(np.mean([r["actions"] for r in rs])) if rs else float("nan"),
@@ -102,6 +108,10 @@ def tables(summary: dict, cfg) -> str:
     L.append("per lateral point (a step above is correct only when both judged points are):")
     for k, s in summary.items():
         L.append(f"  {k}: {fmt_rate(s['points_correct'], s['points_judged'])}")
+    L.append("")
+    L.append("each attempt's first classified step (before the robot moves the cloth; planning cannot move it):")
+    for k, s in summary.items():
+        L.append(f"  {k}: {fmt_rate(s.get('first_correct', 0), s.get('first_judged', 0))}")
     L.append("")
     L.append("per step, the lateral point whose reading chose the action, and the other one:")
     for k, s in summary.items():
