@@ -47,8 +47,9 @@ def summarise(results: list) -> dict:
                         c[0] += int(s["pred"][side] == s["true"][side])
                         c[1] += 1
         # each attempt's first classified step: its frame comes before any grasp, rotation or
-        # shake, so a planning change cannot move this rate or its count (the per-step rate
-        # above counts later steps too, and a shorter attempt drops some)
+        # shake (at most the Waits of a still-moving cloth precede it), so what the planner does
+        # after that look cannot move this rate; the per-step rate above counts later steps too,
+        # and a shorter attempt drops some
         first = [next((s["correct"] for s in r["steps"] if s.get("correct") is not None), None) for r in rs]
         first = [f for f in first if f is not None]
         hidden = [r for r in rs if r["hidden_seen"]]
@@ -109,9 +110,9 @@ def tables(summary: dict, cfg) -> str:
     for k, s in summary.items():
         L.append(f"  {k}: {fmt_rate(s['points_correct'], s['points_judged'])}")
     L.append("")
-    L.append("each attempt's first classified step (before the robot moves the cloth; planning cannot move it):")
+    L.append("each attempt's first classified step (before the robot moves the cloth; what it does next cannot move this):")
     for k, s in summary.items():
-        L.append(f"  {k}: {fmt_rate(s.get('first_correct', 0), s.get('first_judged', 0))}")
+        L.append(f"  {k}: {fmt_rate(s['first_correct'], s['first_judged'])}")
     L.append("")
     L.append("per step, the lateral point whose reading chose the action, and the other one:")
     for k, s in summary.items():
