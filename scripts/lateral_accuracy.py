@@ -57,6 +57,9 @@ def main():
                     help="the own edge model's ONNX, or 'none' to score the oracle (mesh) edges only")
     ap.add_argument("--state-model", action="append", default=[],
                     help="corner-state ONNX (train.py model=corner_state); repeat to score several side by side")
+    ap.add_argument("--tta-relief", type=float, nargs="+", default=None,
+                    help="also score each --state-model with test-time augmentation (policy.state_tta): these relief factors")
+    ap.add_argument("--tta-shift", type=int, default=0, help="with --tta-relief: policy.state_tta.shift_px")
     ap.add_argument("--every", type=int, default=1, help="use every n-th view")
     ap.add_argument("--configs", type=str, default=None, help="a:b slice of configurations")
     ap.add_argument("--hidden-min-p", type=float, default=None,
@@ -75,10 +78,12 @@ def main():
     ccfg, gamma = cfg["policy"]["corners"], cfg["world"]["labels"]["gamma"]
     perc = None if a.own == "none" else OnnxPerception(own=a.own, beta=cfg["beta"], threshold=cfg["threshold"])
     from unfolding.statenet import CornerStateModel
-    sms = {("model" if len(a.state_model) == 1 else f"model{j}"): CornerStateModel(p)
-           for j, p in enumerate(a.state_model)}
-    for k, p in zip(sms, a.state_model):
-        print(f"{k} = {p}")
+    tta = None if a.tta_relief is None else {"relief": a.tta_relief, "shift_px": a.tta_shift}
+    specs = [(p, None) for p in a.state_model] + ([(p, tta) for p in a.state_model] if tta else [])
+    sms = {("model" if len(specs) == 1 else f"model{j}"): CornerStateModel(p, tta=t)
+           for j, (p, t) in enumerate(specs)}
+    for k, (p, t) in zip(sms, specs):
+        print(f"{k} = {p}" + (f" (tta {t})" if t else ""))
     for root in a.datasets:
         ds = Dataset(root)
         minp = ("", "_minp") if a.hidden_min_p is not None else ("",)

@@ -371,3 +371,36 @@ def test_paired_difference_resamples_whole_configurations():
     d, lo, hi, n = la.paired_difference(ref, other, 400)
     # +1 correct of 20 points; resampling two configurations gives +0, +5 or +10 points
     assert (d, lo, hi, n) == (5.0, 0.0, 10.0, 2)
+
+
+def test_state_tta_averages_the_nets_probabilities_over_training_augmentations(tmp_path):
+    import torch
+
+    from unfolding.statenet import check_tta, tta_views
+    from unfolding.statetrain import CornerStateModule, export
+
+    inp = dict(CFG, close_px=2, tie_px=1.0, min_cloth_px=20, size=16)
+    torch.manual_seed(0)
+    m = CornerStateModule(input=inp, net={"name": "corner_state", "widths": [4, 8], "hidden": 8, "dropout": 0.0},
+                          optimizer={"name": "adamw", "lr": 1e-3}, augment={}).eval()
+    path = export(m, tmp_path / "model.onnx")
+    x = (np.random.default_rng(0).random((2, 4, 16, 16)).astype(np.float32) * 2 - 1)
+    tta = {"relief": [0.5, 1.0], "shift_px": 2}
+    views = tta_views(x, check_tta(tta))
+    assert views.shape == (10 * 2, 4, 16, 16)        # 2 factors x 5 shifts, each of the 2 windows
+    np.testing.assert_allclose(views[2 * 5:2 * 5 + 2], x)                # factor 1, no shift: the windows
+    np.testing.assert_allclose(views[0:2, 0], x[:, 0] * 0.5)             # factor 0.5 scales the depth only
+    np.testing.assert_allclose(views[0:2, 1:], x[:, 1:])
+    np.testing.assert_allclose(views[2:4], np.roll(x * [[[[0.5]], [[1]], [[1]], [[1]]]], (2, 0), axis=(2, 3)))
+    with torch.no_grad():
+        want = torch.softmax(m(torch.from_numpy(views)), 1).numpy().reshape(10, 2, -1).mean(0)
+    got = CornerStateModel(path, tta=tta)._infer(x)[0]
+    np.testing.assert_allclose(got, want, atol=1e-5)
+    plain = CornerStateModel(path)._infer(x)[0]
+    assert not np.allclose(got, plain, atol=1e-4)     # the augmented copies change the reading
+    np.testing.assert_allclose(CornerStateModel(path, tta={"relief": [1.0], "shift_px": 0})._infer(x)[0], plain,
+                               atol=1e-6)
+    for bad, msg in [({"relief": [0.0]}, "relief must be"), ({"relief": [1.0], "shift_px": -1}, "shift_px must be"),
+                     ({"scales": [1.0]}, "state_tta must be"), ([1.0], "state_tta must be")]:
+        with pytest.raises(ValueError, match=msg):
+            CornerStateModel(path, tta=bad)

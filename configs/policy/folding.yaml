@@ -4,6 +4,9 @@ method: own              # perception in the loop: own | fused | local | global 
 path_points: ${world.env.path_points}
 pattern: learned         # learned: the corner-state classifier (statenet.py; models.corner_state)
                          # geometric: seed 003's reading of the edges at each lateral point (corners.py)
+state_tta: null          # (pattern: learned) average the classifier over augmented copies of each window,
+                         # as it was trained (statetrain's augment), e.g. {relief: [0.8, 1.0, 1.25], shift_px: 2}:
+                         # relief factors x (no shift and +-shift_px along each axis); null = off
 rotate_deg: 180.0        # Rotate: a backward fold turns into a forward one seen from the other face
 max_rotations: 2         # consecutive Rotates before a Shake instead
 recover: regrasp         # regrasp | shake: what follows a Shake that led to no grasp (seed 003

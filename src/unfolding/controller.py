@@ -90,7 +90,7 @@ def state_model(models: dict, policy: dict, threads=None):
         raise ValueError("policy.pattern=learned needs models.corner_state=<train.py model=corner_state run>/model.onnx")
     from .statenet import CornerStateModel
 
-    return CornerStateModel(path, threads=threads)
+    return CornerStateModel(path, threads=threads, tta=policy.get("state_tta"))
 
 
 def locator_model(models: dict, policy: dict, threads=None):

@@ -159,13 +159,62 @@ class _LateralModel:
             sides.append(s)
         if not xs:
             return [], 0, None
-        return sides, window_size(analysis["mask"], self.cfg), self.sess.run(None, {"x": np.stack(xs)})
+        return sides, window_size(analysis["mask"], self.cfg), self._infer(np.stack(xs))
+
+    def _infer(self, x: np.ndarray):
+        return self.sess.run(None, {"x": x})
+
+
+def check_tta(tta) -> dict | None:
+    """policy.state_tta: null, or {relief: [factors] | null, shift_px: int >= 0} (a clear error, not a KeyError)."""
+    if tta is None:
+        return None
+    if not isinstance(tta, dict) or not set(tta) <= {"relief", "shift_px"}:
+        raise ValueError(f"policy.state_tta must be null or a mapping with relief and shift_px, got {tta!r}")
+    rel = tta.get("relief")
+    if rel is not None and (not isinstance(rel, (list, tuple)) or not rel
+                            or not all(isinstance(f, (int, float)) and f > 0 for f in rel)):
+        raise ValueError(f"policy.state_tta.relief must be null or a list of factors > 0, got {rel!r}")
+    k = tta.get("shift_px") or 0
+    if not isinstance(k, int) or k < 0:
+        raise ValueError(f"policy.state_tta.shift_px must be a whole number of net pixels >= 0, got {k!r}")
+    return {"relief": [float(f) for f in rel] if rel else [1.0], "shift_px": int(k)}
+
+
+def tta_views(x: np.ndarray, tta: dict | None) -> np.ndarray:
+    """(V * N, C, S, S): each window as the net saw it in training (the recipe's augment): its depth
+    relief scaled by each factor, and rolled by 0 and +-shift_px along each axis."""
+    if tta is None:
+        return x
+    k = tta["shift_px"]
+    shifts = [(0, 0)] + ([(k, 0), (-k, 0), (0, k), (0, -k)] if k else [])
+    out = []
+    for f in tta["relief"]:
+        v = x.copy()
+        v[:, 0] = np.clip(v[:, 0] * f, -1, 1)
+        if v.shape[1] > 4:
+            v[:, 4] = np.clip(v[:, 4] * f, -1, 1)
+        out += [np.roll(v, s, axis=(2, 3)) for s in shifts]
+    return np.concatenate(out)
 
 
 class CornerStateModel(_LateralModel):
-    """Exported corner-state classifier (train.py model=corner_state writes <run>/model.onnx)."""
+    """Exported corner-state classifier (train.py model=corner_state writes <run>/model.onnx).
+
+    tta (policy.state_tta, off by default): average the probabilities over copies of each window
+    augmented as in training (statetrain's augment: relief factors, shifts)."""
 
     kind = "corner_state"
+
+    def __init__(self, path, threads: int | None = None, tta: dict | None = None):
+        self.tta = check_tta(tta)
+        super().__init__(path, threads)
+
+    def _infer(self, x: np.ndarray):
+        if self.tta is None:
+            return self.sess.run(None, {"x": x})
+        p = self.sess.run(None, {"x": tta_views(x, self.tta)})[0]
+        return [p.reshape(-1, len(x), p.shape[-1]).mean(0)]
 
     def probabilities(self, depth, z_ee: float, rows, cols, prob, analysis: dict) -> dict:
         """{side: (5,) class probabilities} for the lateral points of corners.analyse's output."""
