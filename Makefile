@@ -6,7 +6,7 @@ export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= osmesa
 STAMP := $(VENV)/.installed
 
-.PHONY: paper-data models reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own train-scale train-scale-local train-scale-own train-scale-global train-scale-own-seed1 export-own-pair export-own-flip evaluate bench-perception plots dataset-size table3 bench-forests train-forest-edges train-hough-corner state-data train-corner-state train-corner-state-ensemble train-corner-locator grasp-aim lateral-accuracy state-heldout
+.PHONY: paper-data models reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own train-scale train-scale-local train-scale-own train-scale-global train-scale-own-seed1 export-own-pair export-own-flip evaluate bench-perception plots dataset-size table3 bench-forests train-forest-edges train-hough-corner state-data train-corner-state train-corner-state-ensemble train-corner-locator grasp-aim lateral-accuracy state-heldout state-unseen
 
 # The install (torch with its CUDA libraries, MuJoCo, OpenCV) takes about 6.5 GB in $(VENV); less free
 # space than INSTALL_MIN_GB stops with a message instead of pip's "No space left on device" halfway.
@@ -260,6 +260,20 @@ state-heldout: $(STAMP)
 	$(PY) -m clothsim.generate data=paper data.configurations=24 data.views=12 seed=2 workers=2 out=$(HELDOUT)
 	$(PY) scripts/lateral_accuracy.py $(HELDOUT) --own models/own.onnx --state-model models/corner_state.onnx \
 	  --state-model outputs/runs/corner_state/model.onnx
+
+# The corner-state classifier on each unseen cloth's first looks, offline: 40 configurations x 2 views of
+# a-d (LOOK_SEED, disjoint from every training, test and episode seed; generated on first use, about
+# 2.5 (b) to 16 (c) min a cloth on 2 workers). A view is an initial hang as an attempt's first frame is, so
+# this stands in for the closed loop's first classified step in minutes instead of an hour (docs/state_tta.txt).
+# STATE_UNSEEN_ARGS: more lateral_accuracy.py options, e.g. --state-model <other>.onnx or --tta-relief 1.0 --tta-shift 2.
+LOOK_SEED = 7000
+LOOK_SETS = $(foreach c,a b c d,data/look_$(c)_s$(LOOK_SEED))
+STATE_UNSEEN_ARGS ?=
+state-unseen: $(STAMP)
+	for c in a b c d; do $(PY) -m clothsim.generate data=test cloth=$$c data.configurations=40 data.views=2 \
+	  seed=$(LOOK_SEED) workers=2 out=data/look_$${c}_s$(LOOK_SEED) || exit 1; done
+	$(PY) scripts/lateral_accuracy.py $(LOOK_SETS) --own models/own.onnx --state-model models/corner_state.onnx \
+	  $(STATE_UNSEEN_ARGS)
 
 lateral-accuracy: $(STAMP)
 	$(PY) scripts/lateral_accuracy.py data/test_a_s1000 data/test_b_s1000 data/test_c_s1000 data/test_d_s1000 \

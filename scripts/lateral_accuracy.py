@@ -60,6 +60,9 @@ def main():
     ap.add_argument("--tta-relief", type=float, nargs="+", default=None,
                     help="also score each --state-model with test-time augmentation (policy.state_tta): these relief factors")
     ap.add_argument("--tta-shift", type=int, default=0, help="with --tta-relief: policy.state_tta.shift_px")
+    ap.add_argument("--pool", action="store_true",
+                    help="with several datasets and --state-model: also each later model's difference from the first "
+                         "over all datasets' lateral points together (resampling whole configurations of every set)")
     ap.add_argument("--every", type=int, default=1, help="use every n-th view")
     ap.add_argument("--configs", type=str, default=None, help="a:b slice of configurations")
     ap.add_argument("--hidden-min-p", type=float, default=None,
@@ -84,6 +87,7 @@ def main():
            for j, (p, t) in enumerate(specs)}
     for k, (p, t) in zip(sms, specs):
         print(f"{k} = {p}" + (f" (tta {t})" if t else ""))
+    pooled = {}        # key -> {(dataset, configuration): [correct, total]} over every dataset (--pool)
     for root in a.datasets:
         ds = Dataset(root)
         minp = ("", "_minp") if a.hidden_min_p is not None else ("",)
@@ -130,15 +134,30 @@ def main():
                   f"rows true, cols predicted {[s[:8] for s in STATE_NAMES]}")
             for row in m:
                 print("               ", row.tolist())
-        if len(sms) > 1 and a.bootstrap > 0:
-            first = next(iter(sms))
-            for k in M:
-                if k.startswith(first + "_") or not any(k.startswith(m + "_") for m in sms) or M[k].sum() == 0:
-                    continue
-                ref = first + k[k.index("_"):]
-                d, lo, hi, n = paired_difference(hits[ref], hits[k], a.bootstrap)
-                print(f"{k} - {ref}: {d:+.1f} points, 95 % interval over {n} resampled configurations "
-                      f"[{lo:+.1f}, {hi:+.1f}]")
+        for k, h in hits.items():
+            pooled.setdefault(k, {}).update({(root, c): v for c, v in h.items()})
+        print_differences(sms, M, hits, a.bootstrap)
+    if a.pool and len(a.datasets) > 1:
+        print(f"\n== pooled over {len(a.datasets)} datasets")
+        for k, h in pooled.items():
+            if h:
+                n = sum(v[1] for v in h.values())
+                print(f"{k:>14}: {100 * sum(v[0] for v in h.values()) / n:5.1f} % of {n} lateral points")
+        print_differences(sms, {k: np.ones(1) for k in pooled if pooled[k]}, pooled, a.bootstrap)
+
+
+def print_differences(sms: dict, M: dict, hits: dict, bootstrap: int):
+    """Each later state model's difference from the first, per edge set, with its interval."""
+    if len(sms) < 2 or bootstrap <= 0:
+        return
+    first = next(iter(sms))
+    for k in M:
+        if k.startswith(first + "_") or not any(k.startswith(m + "_") for m in sms) or M[k].sum() == 0:
+            continue
+        ref = first + k[k.index("_"):]
+        d, lo, hi, n = paired_difference(hits[ref], hits[k], bootstrap)
+        print(f"{k} - {ref}: {d:+.1f} points, 95 % interval over {n} resampled configurations "
+              f"[{lo:+.1f}, {hi:+.1f}]")
 
 
 if __name__ == "__main__":

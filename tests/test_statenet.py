@@ -404,3 +404,29 @@ def test_state_tta_averages_the_nets_probabilities_over_training_augmentations(t
                      ({"scales": [1.0]}, "state_tta must be"), ([1.0], "state_tta must be")]:
         with pytest.raises(ValueError, match=msg):
             CornerStateModel(path, tta=bad)
+
+
+def test_flip_segments_swaps_whole_runs_of_one_edge_class():
+    import torch
+
+    from unfolding.statetrain import flip_segments
+
+    e = torch.zeros(1, 2, 12, 12)
+    e[0, 0, 2, 1:6] = 1          # a physical run
+    e[0, 0, 8, 1:6] = 1          # another physical run
+    e[0, 1, 2:7, 9] = 1          # a non-physical run
+    np.testing.assert_array_equal(flip_segments(e, 0.0).numpy(), e.numpy())
+    np.testing.assert_array_equal(flip_segments(e, 1.0).numpy(), e.numpy()[:, ::-1])
+    seen = set()
+    for seed in range(40):
+        torch.manual_seed(seed)
+        f = flip_segments(e, 0.5)[0].numpy()
+        assert f.sum() == e.sum() and ((f[0] > 0) & (f[1] > 0)).sum() == 0    # moved, not lost or doubled
+        runs = [(0, np.s_[2, 1:6]), (0, np.s_[8, 1:6]), (1, np.s_[2:7, 9])]
+        state = []
+        for k, where in runs:
+            kept, moved = f[k][where], f[1 - k][where]
+            assert kept.all() or moved.all()          # a run is swapped whole or not at all
+            state.append(bool(moved.all()))
+        seen.add(tuple(state))
+    assert len(seen) > 4                              # the runs are drawn independently

@@ -25,6 +25,8 @@ model:
   optimizer: {name: adamw, lr: 1.0e-3, weight_decay: 1.0e-4}
   augment:
     flip_edges: 0.05       # fraction of edge pixels whose class is swapped (edge-classifier errors)
+    flip_segments: 0.0     # probability that a whole connected run of one edge class is swapped (0 = off):
+                           # an edge classifier on an unseen cloth misreads whole outline edges
     shift_px: 3            # random shift of the window, in net pixels
     relief: [0.6, 1.25]    # depth channel scaled per window, log-uniform in this range (null = off):
                            # the edge models' datamodule.scale / relief recipe (make train-scale-*)

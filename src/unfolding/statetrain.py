@@ -150,6 +150,26 @@ def build_net(*, widths=(32, 64, 128, 128), hidden: int = 128, size: int = 80, d
                          nn.Dropout(dropout), nn.Linear(hidden, N_STATES))
 
 
+def flip_segments(edges: torch.Tensor, p: float) -> torch.Tensor:
+    """(N, 2, S, S) physical / non-physical edge channels with each connected run (8-connected, of
+    either channel) moved to the other channel with probability p. On an unseen cloth the edge
+    classifier reads whole outline edges the wrong way (README, Table 3: b), not scattered pixels,
+    which is all that augment.flip_edges imitates. The draws come from torch's generator (seeded)."""
+    import cv2
+
+    e = edges.detach().cpu().numpy() > 0
+    out = e.copy()
+    for i in range(len(e)):
+        for k in (0, 1):
+            n, lab = cv2.connectedComponents(e[i, k].astype(np.uint8), connectivity=8)
+            if n <= 1:
+                continue
+            pick = np.concatenate([[False], (torch.rand(n - 1) < p).numpy()])[lab]
+            out[i, k][pick] = False
+            out[i, 1 - k][pick] = True
+    return torch.from_numpy(out).to(edges)
+
+
 class CornerStateModule(pl.LightningModule):
     kind = "corner_state"
 
@@ -183,6 +203,9 @@ class CornerStateModule(pl.LightningModule):
             ph, nph = x[:, 2].clone(), x[:, 3].clone()
             x[:, 2] = torch.where(flip, nph, ph)
             x[:, 3] = torch.where(flip, ph, nph)
+        q = float(a.get("flip_segments") or 0.0)
+        if q > 0:   # whole runs of one edge class swapped, as an edge classifier on an unseen cloth errs
+            x[:, 2:4] = flip_segments(x[:, 2:4], q)
         rel = a.get("relief")
         if rel:     # the depth relief scaled per window, log-uniform in [lo, hi]: smaller or larger
             lo, hi = (float(v) for v in rel)     # cloths hang with proportionally less or more relief
