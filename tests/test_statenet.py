@@ -400,6 +400,14 @@ def test_state_tta_averages_the_nets_probabilities_over_training_augmentations(t
     assert not np.allclose(got, plain, atol=1e-4)     # the augmented copies change the reading
     np.testing.assert_allclose(CornerStateModel(path, tta={"relief": [1.0], "shift_px": 0})._infer(x)[0], plain,
                                atol=1e-6)
+    from clothsim.configs import compose
+    from omegaconf import OmegaConf
+
+    from unfolding.controller import state_model
+    over = "policy.state_tta={relief:[0.5,1.0],shift_px:2}"
+    for overrides, want in [([], None), ([over], check_tta(tta))]:      # off by default; the override reaches the model
+        pol = OmegaConf.to_container(compose("evaluate", overrides).policy, resolve=True)
+        assert state_model({"corner_state": str(path)}, pol).tta == want
     for bad, msg in [({"relief": [0.0]}, "relief must be"), ({"relief": [1.0], "shift_px": -1}, "shift_px must be"),
                      ({"scales": [1.0]}, "state_tta must be"), ([1.0], "state_tta must be")]:
         with pytest.raises(ValueError, match=msg):
