@@ -438,3 +438,18 @@ def test_flip_segments_swaps_whole_runs_of_one_edge_class():
             state.append(bool(moved.all()))
         seen.add(tuple(state))
     assert len(seen) > 4                              # the runs are drawn independently
+
+
+def test_view_agreement_counts_a_misreading_after_a_misreading_circularly():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("view_agreement", "scripts/view_agreement.py")
+    va = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(va)
+    w = np.zeros((1, 2, 4), bool)
+    w[0, 0, [0, 1]] = True            # left: two neighbouring views misread
+    w[0, 1, 3] = True                 # right: the last view, whose next view (circularly) is view 0
+    p, q, k = va.conditional_rates(w, 1)
+    assert (p, k) == (3 / 8, 3) and q == pytest.approx(1 / 3)     # only left 0 -> 1 repeats
+    p, q, k = va.conditional_rates(w, 3)
+    assert q == pytest.approx(1 / 3)                               # left 1 -> 0 (1 + 3 = 4 = 0)
