@@ -136,23 +136,24 @@ def main():
                 print("               ", row.tolist())
         for k, h in hits.items():
             pooled.setdefault(k, {}).update({(root, c): v for c, v in h.items()})
-        print_differences(sms, M, hits, a.bootstrap)
+        print_differences(sms, hits, a.bootstrap)
     if a.pool and len(a.datasets) > 1:
         print(f"\n== pooled over {len(a.datasets)} datasets")
         for k, h in pooled.items():
             if h:
                 n = sum(v[1] for v in h.values())
                 print(f"{k:>14}: {100 * sum(v[0] for v in h.values()) / n:5.1f} % of {n} lateral points")
-        print_differences(sms, {k: np.ones(1) for k in pooled if pooled[k]}, pooled, a.bootstrap)
+        print_differences(sms, pooled, a.bootstrap)
 
 
-def print_differences(sms: dict, M: dict, hits: dict, bootstrap: int):
-    """Each later state model's difference from the first, per edge set, with its interval."""
+def print_differences(sms: dict, hits: dict, bootstrap: int):
+    """Each later state model's difference from the first, per edge set, with its interval
+    (hits: key -> {configuration: [correct, total]}; a key with no lateral point is skipped)."""
     if len(sms) < 2 or bootstrap <= 0:
         return
     first = next(iter(sms))
-    for k in M:
-        if k.startswith(first + "_") or not any(k.startswith(m + "_") for m in sms) or M[k].sum() == 0:
+    for k in hits:
+        if k.startswith(first + "_") or not any(k.startswith(m + "_") for m in sms) or not hits[k]:
             continue
         ref = first + k[k.index("_"):]
         d, lo, hi, n = paired_difference(hits[ref], hits[k], bootstrap)

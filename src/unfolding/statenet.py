@@ -212,7 +212,7 @@ class CornerStateModel(_LateralModel):
 
     def _infer(self, x: np.ndarray):
         if self.tta is None:
-            return self.sess.run(None, {"x": x})
+            return super()._infer(x)
         p = self.sess.run(None, {"x": tta_views(x, self.tta)})[0]
         return [p.reshape(-1, len(x), p.shape[-1]).mean(0)]
 
