@@ -453,3 +453,29 @@ def test_view_agreement_counts_a_misreading_after_a_misreading_circularly():
     assert (p, k) == (3 / 8, 3) and q == pytest.approx(1 / 3)     # only left 0 -> 1 repeats
     p, q, k = va.conditional_rates(w, 3)
     assert q == pytest.approx(1 / 3)                               # left 1 -> 0 (1 + 3 = 4 = 0)
+
+
+def test_view_agreement_second_look_replays_look_again_on_turned_views():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("view_agreement", "scripts/view_agreement.py")
+    va = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(va)
+    # one configuration, 4 views; classes 0 real, 1 backward, 2 visible, 3 hidden, 4 unknown
+    pred = np.array([[[2, 1, 0, 1], [1, 1, 1, 1]]])        # left reads visible, -, real, -; right backward
+    p = np.array([[[0.6, 0.9, 0.95, 0.9], [0.9, 0.9, 0.9, 0.9]]])
+    wrong = np.zeros((1, 2, 4), bool)
+    wrong[0, 0, 0] = True                                  # the unsure visible reading in view 0 is wrong
+    # a sure reading is never looked past; an unsure one with nothing else to act on is
+    assert va.acted_reading(pred[0, :, 2], p[0, :, 2], 0.8) == (0, False)
+    assert va.acted_reading(pred[0, :, 0], p[0, :, 0], 0.8) == (0, True)
+    assert va.acted_reading(pred[0, :, 1], p[0, :, 1], 0.8) is None
+    # turned by 2 views: view 2's sure real corner is acted on, and it is right
+    o = va.second_look(pred, p, wrong, 0.8, lag=2, looks=2)
+    assert o == dict(triggered=1, first_wrong=1, acted=1, right=1, none=0, sure=1, first_right_acted=0)
+    # turned by 1 view: view 1 has nothing to act on, so the replay stops there
+    o = va.second_look(pred, p, wrong, 0.8, lag=1, looks=2)
+    assert (o["triggered"], o["acted"], o["none"]) == (1, 0, 1)
+    # no turns allowed beyond a view that is unsure again: lag 4 comes back to view 0, acted on unsure
+    o = va.second_look(pred, p, wrong, 0.8, lag=4, looks=1)
+    assert (o["acted"], o["right"], o["sure"]) == (1, 0, 0)

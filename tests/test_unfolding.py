@@ -323,6 +323,24 @@ def test_an_unsure_reading_is_looked_at_again_after_a_rotate(world, eval_cfg):
         FoldingPolicy(dict(base, look_again={"min_p": 0.8, "rank": "p"}), gamma)
 
 
+def test_look_again_rotate_deg_turns_the_look_again_rotate_only(world, eval_cfg):
+    """policy.look_again.rotate_deg: the look-again Rotate turns by it (null: rotate_deg, 180), and
+    a bad angle is refused naming the key."""
+    Fixed = lambda left, right: _SideStates([left, 1 - left, 0, 0, 0], [right, 1 - right, 0, 0, 0])
+    obs, edges, gamma, base = _learned_diamond(world, eval_cfg)
+    assert base["look_again"]["rotate_deg"] is None           # off by default: the Rotate's own angle
+    for deg, want in ((None, float(base["rotate_deg"])), (90.0, 90.0), (-90, -90.0)):
+        la = dict(base["look_again"], min_p=0.8, rank="confidence", rotate_deg=deg)
+        d = FoldingPolicy(dict(base, look_again=la), gamma, state_model=Fixed(0.6, 0.6)).act(obs, edges)
+        assert d.name == "rotate" and "look_again.min_p" in d.note, d.note
+        assert float(d.action["angle"][0]) == pytest.approx(np.radians(want))
+    assert float(base["rotate_deg"]) == 180.0
+    for bad in (0, 270, "quarter", True, float("nan")):
+        la = dict(base["look_again"], min_p=0.8, rotate_deg=bad)
+        with pytest.raises(ValueError, match="policy.look_again.rotate_deg must be null"):
+            FoldingPolicy(dict(base, look_again=la), gamma)
+
+
 def test_look_again_rank_action_keeps_a_corner_to_grasp_before_a_confident_hidden_reading(world, eval_cfg):
     """policy.look_again.rank: with "confidence" a confident hidden reading (a Follow-Edge) goes
     before an unsure real corner; with "action" the corner still ranks first, so the towel turns

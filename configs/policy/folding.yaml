@@ -127,6 +127,9 @@ look_again:              # (pattern: learned; this project's addition) a reading
                          # corner to grasp for being confident (b's 2 attempts lost at 0.8 did).
                          # Tried, 0.8 with action, on seeds 100090-100119 of a-d: 118/120 unfolded
                          # as without, per step -2.3 [-4.9, +0.4]; not adopted (docs/look_again_rank_p30.txt)
+  rotate_deg: null       # the look-again Rotate's turn; null = rotate_deg (180: the same two lateral points
+                         # seen from the other face). A quarter turn (90) shows other parts of the cloth,
+                         # whose misreadings are nearly independent of this view's (docs/view_agreement.txt)
 spread:
   min_distance: 0.1      # m: the free hand is moved at least this far from the presenting hand
 tension:                 # after Unfold (this project's addition): pull the free hand outward while

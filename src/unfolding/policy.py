@@ -237,6 +237,11 @@ class FoldingPolicy:
         la = cfg["look_again"]["min_p"]
         if la is not None and not (isinstance(la, (int, float)) and 0.0 < float(la) <= 1.0):
             raise ValueError(f"policy.look_again.min_p must be null or a probability in (0, 1], got {la!r}")
+        ld = cfg["look_again"].get("rotate_deg")
+        if ld is not None and (isinstance(ld, bool) or not isinstance(ld, (int, float)) or not np.isfinite(ld)
+                               or not 0 < abs(float(ld)) <= 180):
+            raise ValueError(f"policy.look_again.rotate_deg must be null (rotate_deg) or an angle in degrees, "
+                             f"0 < |angle| <= 180 (the Env's rotate range), got {ld!r}")
         if cfg["look_again"]["rank"] not in ("confidence", "action"):
             raise ValueError(f"policy.look_again.rank must be confidence or action, got {cfg['look_again']['rank']!r}")
         lc = cfg.get("locator") or {}
@@ -426,8 +431,9 @@ class FoldingPolicy:
             self.rotations = 0
             return self._shake(obs, n_path, "analyse", a, best, best.reason)
         if act(best) and self._unsure(best) and self.rotations < int(self.cfg["max_rotations"]):
+            deg = self.cfg["look_again"].get("rotate_deg")
             return self._rotate(a, best, n_path, best.reason + f"; p {best.p:.2f} < look_again.min_p: "
-                                "rotate and look again")
+                                "rotate and look again", deg)
         g = self.cfg["grasp"]
         if self.misses >= int(g["max_misses"]):
             self.misses = 0
@@ -494,10 +500,12 @@ class FoldingPolicy:
         lim = self.cfg["look_again"]["min_p"]
         return lim is not None and lat.p is not None and lat.state in ACTIONABLE and lat.p < float(lim)
 
-    def _rotate(self, a: dict, lat, n_path: int, note: str) -> Decision:
-        """Rotate the presenting hand by rotate_deg, for lateral point lat (counted: max_rotations)."""
+    def _rotate(self, a: dict, lat, n_path: int, note: str, deg=None) -> Decision:
+        """Rotate the presenting hand by deg (None: rotate_deg), for lateral point lat (counted:
+        max_rotations)."""
         self.rotations += 1
-        return Decision(_action("rotate", self.holder, n_path, angle=np.radians(float(self.cfg["rotate_deg"]))),
+        deg = self.cfg["rotate_deg"] if deg is None else deg
+        return Decision(_action("rotate", self.holder, n_path, angle=np.radians(float(deg))),
                         "rotate", "analyse", a, lat.side, [lat.pixel], note)
 
     def _instead(self, best, other, a: dict) -> str:
