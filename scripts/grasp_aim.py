@@ -19,14 +19,13 @@ import sys
 import numpy as np
 
 import unfolding  # noqa: F401  (import before clothsim)
-from clothsim.dataset import Dataset
+from clothsim.dataset import Dataset, held_pixel
 from clothsim.states import FORWARD_VISIBLE, REAL_CORNER, STATE_NAMES
 from unfolding.corners import PHYSICAL, analyse
 
 
 def aims(root: str, cfg: dict, every: int = 1, configs=None, locator=None) -> dict:
     """{state name: [(distance px, distance m) or None when the planner finds no target]}"""
-    from clothsim.camera import project
     from unfolding.policy import FoldingPolicy
 
     ccfg, gamma = cfg["policy"]["corners"], cfg["world"]["labels"]["gamma"]
@@ -42,8 +41,8 @@ def aims(root: str, cfg: dict, every: int = 1, configs=None, locator=None) -> di
             depth, z = c["depth"][v], float(c["z_ee"][v])
             lab = c["labels_exact"][v]
             rr, cc = np.nonzero(lab)
-            K, T = c["intrinsics"][v].astype(float), c["extrinsics"][v].astype(float)
-            hp = project(c["gripper_poses"][v][None, 0, :3].astype(float), K, T)[0][0]
+            K = c["intrinsics"][v].astype(float)
+            hp = held_pixel(c, v)
             prob = (lab[rr, cc] == PHYSICAL).astype(np.float32)
             an = analyse(depth, z, gamma, rr, cc, prob, ccfg, held_px=hp)
             found = locator.locations(depth, z, rr, cc, prob, an) if locator is not None else {}

@@ -26,7 +26,7 @@ import sys
 import numpy as np
 
 import unfolding  # noqa: F401  (import before clothsim)
-from clothsim.dataset import Dataset
+from clothsim.dataset import Dataset, held_pixel
 from clothsim.states import STATE_NAMES
 from unfolding.corners import PHYSICAL, analyse
 
@@ -112,9 +112,7 @@ def main():
                 if perc is not None:
                     r = perc.predict(depth, z, "own")
                     edge_sets.append(("own", (r.rows, r.cols, r.prob)))
-                from clothsim.camera import project
-                hp = project(c["gripper_poses"][v][None, 0, :3].astype(float), c["intrinsics"][v].astype(float),
-                             c["extrinsics"][v].astype(float))[0][0]
+                hp = held_pixel(c, v)
                 for name, e in edge_sets:
                     an = analyse(depth, z, gamma, *e, ccfg, held_px=hp)
                     for s in ("left", "right"):

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 import unfolding  # noqa: F401  (import before clothsim)
-from clothsim.dataset import Dataset
+from clothsim.dataset import Dataset, held_pixel
 from clothsim.states import BACKWARD, FORWARD_HIDDEN, FORWARD_VISIBLE, REAL_CORNER, UNKNOWN
 from unfolding.corners import analyse
 
@@ -41,7 +41,6 @@ FIELDS = ("true", "read", "present", "aimed", "hit", "config")
 def collect(root, perc, policy, sm, loc, ccfg, gamma, tol: float, every: int = 1) -> dict:
     """{field: array} over the lateral points of every every-th view (FIELDS; aimed: the locator's
     target was taken; hit: it lies within tol metres of a free adjacent corner in view)."""
-    from clothsim.camera import project
     from tqdm import tqdm
 
     from unfolding.policy import read_state
@@ -54,10 +53,10 @@ def collect(root, perc, policy, sm, loc, ccfg, gamma, tol: float, every: int = 1
         held = int(c["held_corner"])
         for v in range(0, c["depth"].shape[0], every):
             depth, z = c["depth"][v], float(c["z_ee"][v])
-            K, T = c["intrinsics"][v].astype(float), c["extrinsics"][v].astype(float)
+            K = c["intrinsics"][v].astype(float)
             r = perc.predict(depth, z, "own")
             e = (r.rows, r.cols, r.prob)
-            hp = project(c["gripper_poses"][v][None, 0, :3].astype(float), K, T)[0][0]
+            hp = held_pixel(c, v)
             an = analyse(depth, z, gamma, *e, ccfg, held_px=hp)
             pr = sm.probabilities(depth, z, *e, an)
             lo = loc.locations(depth, z, *e, an)

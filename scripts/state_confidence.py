@@ -13,7 +13,7 @@ import sys
 import numpy as np
 
 import unfolding  # noqa: F401  (import before clothsim)
-from clothsim.dataset import Dataset
+from clothsim.dataset import Dataset, held_pixel
 
 THRESHOLDS = (0.0, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95)
 
@@ -39,7 +39,6 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     from omegaconf import OmegaConf
 
-    from clothsim.camera import project
     from clothsim.configs import compose
     from edgenet.runtime import OnnxPerception
     from unfolding.corners import analyse
@@ -61,8 +60,7 @@ def main(argv=None) -> int:
             depth, z = c["depth"][v], float(c["z_ee"][v])
             r = perc.predict(depth, z, "own")
             e = (r.rows, r.cols, r.prob)
-            held = project(c["gripper_poses"][v][None, 0, :3].astype(float), c["intrinsics"][v].astype(float),
-                           c["extrinsics"][v].astype(float))[0][0]
+            held = held_pixel(c, v)
             pr = sm.probabilities(depth, z, *e, analyse(depth, z, gamma, *e, ccfg, held_px=held))
             for side in ("left", "right"):
                 if side in pr:

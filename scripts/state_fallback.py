@@ -15,9 +15,8 @@ import numpy as np
 import unfolding  # noqa: F401  (import-order guard)
 from omegaconf import OmegaConf
 
-from clothsim.camera import project
 from clothsim.configs import compose
-from clothsim.dataset import Dataset
+from clothsim.dataset import Dataset, held_pixel
 from edgenet.runtime import OnnxPerception
 from unfolding.corners import analyse
 from unfolding.statenet import CornerStateModel
@@ -46,8 +45,7 @@ def main():
         for v in range(0, c["depth"].shape[0], a.every):
             depth, z = c["depth"][v], float(c["z_ee"][v])
             r = perc.predict(depth, z, "own")
-            hp = project(c["gripper_poses"][v][None, 0, :3].astype(float), c["intrinsics"][v].astype(float),
-                         c["extrinsics"][v].astype(float))[0][0]
+            hp = held_pixel(c, v)
             an = analyse(depth, z, gamma, r.rows, r.cols, r.prob, ccfg, held_px=hp)
             pr = sm.probabilities(depth, z, r.rows, r.cols, r.prob, an)
             for s in ("left", "right"):

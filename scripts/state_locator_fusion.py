@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 import unfolding  # noqa: F401  (import before clothsim)
-from clothsim.dataset import Dataset
+from clothsim.dataset import Dataset, held_pixel
 from clothsim.states import STATE_NAMES, UNKNOWN
 from unfolding.corners import PHYSICAL, analyse
 
@@ -50,7 +50,6 @@ def fuse_presence(p, present: float, weight: float) -> np.ndarray:
 
 
 def collect(root, perc, sm, loc, ccfg, gamma, validation: bool, edges: str):
-    from clothsim.camera import project
     from tqdm import tqdm
     from unfolding.statetrain import val_configurations
 
@@ -71,8 +70,7 @@ def collect(root, perc, sm, loc, ccfg, gamma, validation: bool, edges: str):
             else:
                 r = perc.predict(depth, z, "own")
                 e = (r.rows, r.cols, r.prob)
-            hp = project(c["gripper_poses"][v][None, 0, :3].astype(float), c["intrinsics"][v].astype(float),
-                         c["extrinsics"][v].astype(float))[0][0]
+            hp = held_pixel(c, v)
             an = analyse(depth, z, gamma, *e, ccfg, held_px=hp)
             pr = sm.probabilities(depth, z, *e, an)
             lo = loc.locations(depth, z, *e, an)

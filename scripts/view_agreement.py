@@ -26,7 +26,7 @@ import sys
 import numpy as np
 
 import unfolding  # noqa: F401  (import before clothsim)
-from clothsim.dataset import Dataset
+from clothsim.dataset import Dataset, held_pixel
 from unfolding.corners import analyse
 
 
@@ -99,7 +99,6 @@ def main():
         ap.error(f"--second-look must be a probability in (0, 1], got {a.second_look}")
     from omegaconf import OmegaConf
 
-    from clothsim.camera import project
     from clothsim.configs import compose
     from edgenet.runtime import OnnxPerception
     from unfolding.statenet import CornerStateModel
@@ -117,8 +116,7 @@ def main():
         for v in range(c["depth"].shape[0]):
             depth, z = c["depth"][v], float(c["z_ee"][v])
             r = perc.predict(depth, z, "own")
-            hp = project(c["gripper_poses"][v][None, 0, :3].astype(float), c["intrinsics"][v].astype(float),
-                         c["extrinsics"][v].astype(float))[0][0]
+            hp = held_pixel(c, v)
             an = analyse(depth, z, gamma, r.rows, r.cols, r.prob, ccfg, held_px=hp)
             pr = sm.probabilities(depth, z, r.rows, r.cols, r.prob, an)
             for s in per_side:

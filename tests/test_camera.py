@@ -18,6 +18,24 @@ def test_project_backproject_roundtrip():
     np.testing.assert_allclose(uv0[0], K[:2, 2], atol=1e-9)
 
 
+def test_held_pixel_projects_the_presenting_hand_of_the_stored_view():
+    """clothsim.dataset.held_pixel: gripper 0's position in view v, through that view's camera."""
+    from clothsim.dataset import held_pixel
+
+    cam = {"width": 512, "height": 424, "fx": 365.5, "fy": 365.5}
+    K = intrinsics(cam)
+    Ts = [look_at([0.3, -1.0, 0.8], [0, 0, 0.7]), look_at([-0.5, -0.9, 0.9], [0, 0, 0.6])]
+    poses = np.zeros((2, 2, 7), np.float32)
+    poses[0, 0, :3], poses[1, 0, :3] = [0.05, 0.0, 0.9], [-0.1, 0.1, 0.85]
+    poses[:, 1, :3] = [0.4, 0.4, 0.4]                       # the free hand: not the one projected
+    c = {"gripper_poses": poses, "intrinsics": np.stack([K, K]).astype(np.float32),
+         "extrinsics": np.stack(Ts).astype(np.float32)}
+    for v in range(2):
+        want = project(poses[v, :1, :3].astype(float), K, Ts[v])[0][0]
+        np.testing.assert_allclose(held_pixel(c, v), want, atol=1e-3)
+    assert not np.allclose(held_pixel(c, 0), held_pixel(c, 1))
+
+
 def test_rendered_depth_agrees_with_projection(tiny_cfg):
     """The mesh projected with (K, T_wc) lands where MuJoCo renders it, at the rendered depth."""
     from clothsim.params import cloth_params

@@ -141,6 +141,16 @@ def load_configuration(path) -> dict:
     return out
 
 
+def held_pixel(configuration: dict, view: int) -> np.ndarray:
+    """(col, row) image point of the presenting hand (gripper 0) in one stored view: what the policy
+    passes corner analysis as held_px, from the pose the robot would report."""
+    from clothsim.camera import project
+
+    c = configuration
+    return project(c["gripper_poses"][view][None, 0, :3].astype(float), c["intrinsics"][view].astype(float),
+                   c["extrinsics"][view].astype(float))[0][0]
+
+
 class Dataset:
     """Read access to a generated dataset directory, frame by frame."""
 
