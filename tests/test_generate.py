@@ -163,6 +163,21 @@ def test_jsonl_rows_survive_a_cut_last_line_and_nothing_else(tmp_path):
         read_jsonl(f)
 
 
+def test_configurations_of_several_datasets_stay_distinct():
+    """distinct_configurations: part j's indices move by CONFIG_OFFSET * j; indices that would reach
+    the next part's range are refused, naming the part."""
+    from clothsim.dataset import CONFIG_OFFSET, distinct_configurations
+
+    a, b = np.array([0, 1, 1, 5]), np.array([0, 1, 2])
+    got = distinct_configurations([a, b])
+    np.testing.assert_array_equal(got, [0, 1, 1, 5, CONFIG_OFFSET, CONFIG_OFFSET + 1, CONFIG_OFFSET + 2])
+    assert len(np.unique(got)) == len(np.unique(a)) + len(np.unique(b))
+    with pytest.raises(ValueError, match="dataset part 1 span 0..100000"):
+        distinct_configurations([a, np.array([0, CONFIG_OFFSET])])
+    with pytest.raises(ValueError, match="part 0"):
+        distinct_configurations([np.array([-1, 2])])
+
+
 def test_atomic_writes_leave_no_file_when_the_write_fails(tmp_path):
     from clothsim.dataset import write_json_atomic
 

@@ -151,6 +151,23 @@ def held_pixel(configuration: dict, view: int) -> np.ndarray:
                    c["extrinsics"][view].astype(float))[0][0]
 
 
+# Several datasets trained together keep their configurations apart (train/val splits by configuration)
+# by offsetting dataset j's configuration indices by CONFIG_OFFSET * j; cfg_NNNNNN names allow fewer.
+CONFIG_OFFSET = 100_000
+
+
+def distinct_configurations(parts) -> np.ndarray:
+    """The configuration indices of several datasets as one array, part j offset by CONFIG_OFFSET * j."""
+    out = []
+    for j, p in enumerate(parts):
+        p = np.asarray(p)
+        if p.size and (p.min() < 0 or p.max() >= CONFIG_OFFSET):
+            raise ValueError(f"configuration indices of dataset part {j} span {p.min()}..{p.max()}, "
+                             f"expected 0..{CONFIG_OFFSET - 1} so that parts stay distinct")
+        out.append(p.astype(np.int64) + CONFIG_OFFSET * j)
+    return np.concatenate(out) if out else np.zeros(0, np.int64)
+
+
 class Dataset:
     """Read access to a generated dataset directory, frame by frame."""
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from clothsim.dataset import Dataset
+from clothsim.dataset import Dataset, distinct_configurations
 
 from .preprocess import Preprocess, normalise
 
@@ -35,9 +35,9 @@ class Frames:
     @staticmethod
     def concat(parts: list["Frames"]) -> "Frames":
         """Frames of several datasets in one; each part's configuration indices are offset by
-        100 000 x its position, so configurations of different datasets stay distinct."""
+        CONFIG_OFFSET x its position, so configurations of different datasets stay distinct."""
         out = {k: np.concatenate([getattr(p, k) for p in parts]) for k in Frames.__dataclass_fields__}
-        out["config"] = np.concatenate([p.config + 100_000 * j for j, p in enumerate(parts)])
+        out["config"] = distinct_configurations([p.config for p in parts])
         return Frames(**out)
 
 

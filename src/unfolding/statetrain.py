@@ -18,7 +18,7 @@ import torch
 from torch import nn
 from torch.utils.data import DataLoader, TensorDataset
 
-from clothsim.dataset import Dataset, write_text_atomic
+from clothsim.dataset import Dataset, distinct_configurations, write_text_atomic
 from clothsim.states import STATE_NAMES
 
 from .corners import PHYSICAL, lateral_pixels, outline, silhouette
@@ -101,7 +101,7 @@ class CornerStateData(pl.LightningDataModule):
                  for d in [k["dataset_dir"], *k["extra_dirs"]]]
         x = np.concatenate([p[0] for p in parts])
         y = np.concatenate([p[1] for p in parts])
-        conf = np.concatenate([p[2] + 100_000 * j for j, p in enumerate(parts)])   # distinct per dataset
+        conf = distinct_configurations([p[2] for p in parts])
         if self.corners:    # the locator's target: corner coordinates instead of the state
             y = np.concatenate([p[3] for p in parts])
         cfgs = np.unique(conf if k["extra_split"] else parts[0][2])
