@@ -549,6 +549,23 @@ def test_summary_scores_each_attempts_first_classified_step():
     assert (s["first_correct"], s["first_judged"]) == (1, 2)
 
 
+def test_summary_splits_steps_by_the_waits_before_their_frame():
+    """A judged step counts under the number of Waits just before it; any other action resets the
+    count, and a step with nothing judged counts nowhere."""
+    def step(action, correct):
+        return {"phase": "analyse", "action": action, "side": None, "pred": {}, "true": {}, "judged": [],
+                "correct": correct}
+
+    recs = [_attempt_record("c", s, True, "fp") for s in (1, 2)]
+    recs[0]["steps"] = [step("wait", None), step("wait", None), step("grasp", False),    # 2 Waits: wrong
+                        step("grasp", True), step("rotate", None), step("grasp", True)]  # 0, 0: right
+    recs[1]["steps"] = [step("wait", None), step("grasp", True), step("wait", None), step("wait", None),
+                        step("rotate", True)]                                            # 1: right, 2: right
+    s = summarise(recs)["c/own"]
+    assert s["steps_by_waits"] == {"0": [2, 2], "1": [1, 1], "2": [1, 2]}
+    assert list(s["steps_by_waits"]) == ["0", "1", "2"]
+
+
 def test_report_merges_runs_counting_each_seed_once(tmp_path, capsys):
     """python -m unfolding.report: a cache holds the lines of older runs beside the new ones and
     two folders may share seeds; each (cloth, method, seed) counts once (the last line), a

@@ -52,6 +52,21 @@ def summarise(results: list) -> dict:
         # and a shorter attempt drops some
         first = [next((s["correct"] for s in r["steps"] if s.get("correct") is not None), None) for r in rs]
         first = [f for f in first if f is not None]
+        # judged steps by the Waits just before their frame: a frame after max_waits Waits is read
+        # whether or not the cloth had settled, so a turn that leaves the towel swinging longer
+        # shows here
+        by_waits: dict = {}
+        for r in rs:
+            w = 0
+            for s in r["steps"]:
+                if s["action"] == "wait":
+                    w += 1
+                    continue
+                if s.get("correct") is not None:
+                    k = by_waits.setdefault(str(w), [0, 0])
+                    k[0] += int(bool(s["correct"]))
+                    k[1] += 1
+                w = 0
         hidden = [r for r in rs if r["hidden_seen"]]
         matrix = {"both_ok": sum(r["correct_all_steps"] and r["unfolded"] for r in rs),
                   "classif_x_unfold_ok": sum((not r["correct_all_steps"]) and r["unfolded"] for r in rs),
@@ -64,6 +79,7 @@ def summarise(results: list) -> dict:
             "points_judged": int(conf.sum()), "points_correct": int(np.trace(conf)),
             "point_accuracy": wilson(int(np.trace(conf)), int(conf.sum())),
             "first_correct": int(sum(first)), "first_judged": len(first),
+            "steps_by_waits": {w: by_waits[w] for w in sorted(by_waits, key=int)},
             "acted_correct": acted[0], "acted_judged": acted[1],
             "other_correct": other[0], "other_judged": other[1],
             "actions_mean": float(np.mean([r["actions"] for r in rs])) if rs else float("nan"),
@@ -113,6 +129,12 @@ def tables(summary: dict, cfg) -> str:
     L.append("each attempt's first classified step (before the robot moves the cloth; what it does next cannot move this):")
     for k, s in summary.items():
         L.append(f"  {k}: {fmt_rate(s['first_correct'], s['first_judged'])}")
+    L.append("")
+    L.append("per step, by the Waits just before the frame (after policy.wait.max_waits of them the frame is "
+             "read whether or not the cloth had settled):")
+    for k, s in summary.items():
+        L.append(f"  {k}: " + ", ".join(f"{w} Wait{'' if w == '1' else 's'} {fmt_rate(c, n)}"
+                                        for w, (c, n) in s["steps_by_waits"].items()))
     L.append("")
     L.append("per step, the lateral point whose reading chose the action, and the other one:")
     for k, s in summary.items():
