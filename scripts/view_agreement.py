@@ -28,6 +28,7 @@ import numpy as np
 import unfolding  # noqa: F401  (import before clothsim)
 from clothsim.dataset import Dataset, held_pixel
 from unfolding.corners import analyse
+from unfolding.policy import ACTIONABLE   # the patterns that lead to a grasp, by priority
 
 
 def conditional_rates(wrong: np.ndarray, lag: int) -> tuple:
@@ -38,7 +39,6 @@ def conditional_rates(wrong: np.ndarray, lag: int) -> tuple:
     return float(wrong.mean()), float((wrong & nxt).sum() / k) if k else float("nan"), int(k)
 
 
-ACTIONABLE = (0, 2, 3)    # real_corner, forward_visible, forward_hidden (clothsim.states order), by priority
 
 
 def acted_reading(pred: np.ndarray, p: np.ndarray, min_p: float):

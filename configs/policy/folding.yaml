@@ -130,6 +130,8 @@ look_again:              # (pattern: learned; this project's addition) a reading
   rotate_deg: null       # the look-again Rotate's turn; null = rotate_deg (180: the same two lateral points
                          # seen from the other face). A quarter turn (90) shows other parts of the cloth,
                          # whose misreadings are nearly independent of this view's (docs/view_agreement.txt)
+                         # Tried, 90 with min_p 0.8, on seeds 100550-100579 of a-d: 115/120 unfolded as
+                         # without, per step -3.3 [-6.5, -0.1]; not adopted (docs/look_quarter.txt)
 spread:
   min_distance: 0.1      # m: the free hand is moved at least this far from the presenting hand
 tension:                 # after Unfold (this project's addition): pull the free hand outward while
