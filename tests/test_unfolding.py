@@ -1444,6 +1444,30 @@ def test_compare_attempts_judges_changed_attempts(tmp_path):
     assert sign_test_greater(5, 0) == pytest.approx(1 / 32) and sign_test_greater(0, 0) == 1.0
 
 
+def test_look_again_turns_counts_what_follows_each_rotate():
+    """scripts/look_again_turns.py: a Rotate whose note carries the policy's look-again marker counts
+    apart from the other Rotates; the Waits after it are counted and the next judged step scores it;
+    a Rotate at an attempt's end has no next reading. Hand-counted."""
+    import sys
+
+    sys.path.insert(0, "scripts")
+    try:
+        from look_again_turns import LOOK_AGAIN, after_rotates
+    finally:
+        sys.path.remove("scripts")
+    step = lambda action, correct=None, note="": {"action": action, "correct": correct, "note": note}
+    look = f"learned: forward_visible (p 0.61); p 0.61 {LOOK_AGAIN}: rotate and look again"
+    recs = [{"cloth": "c", "steps": [step("rotate", False, look), step("wait"), step("wait"), step("grasp", True),
+                                     step("rotate", True, "folded backward"), step("grasp", False)]},
+            {"cloth": "c", "steps": [step("rotate", True, look), step("unfold"), step("grasp", False),
+                                     step("rotate", True, look), step("wait")]}]
+    got = after_rotates(recs)
+    # look again: 3 Rotates, 2 + 1 Waits, next readings: right (after the Waits), none (an unjudged
+    # unfold stops the search), none (the attempt ends)
+    assert got == {("c", "look again"): [3, 3, 1, 1], ("c", "other"): [1, 0, 1, 0]}
+    assert "< look_again.min_p" in LOOK_AGAIN
+
+
 def test_state_confidence_coverage_counts_kept_points():
     """scripts/state_confidence.py's coverage: the share kept and the accuracy of the kept points at
     each threshold, hand-counted; mismatched shapes are named."""
