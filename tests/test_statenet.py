@@ -143,6 +143,15 @@ def test_train_export_and_runtime_agree(tiny_dataset, tmp_path):  # noqa: F811
     paired = [ln for ln in r.stdout.splitlines() if " - model0_" in ln]
     assert paired == ["model1_oracle - model0_oracle: +0.0 points, 95 % interval over 3 resampled configurations "
                       "[+0.0, +0.0]"], r.stdout
+    # a second run into the same folder sets the first run's checkpoints aside, as the edge models'
+    # runs do (only the new best-*.ckpt stays where a glob looks); fine-tuning is refused by name
+    ckpt_dir = ckpts[-1].parent
+    old = {f.name: f.read_bytes() for f in ckpt_dir.glob("*.ckpt")}
+    run(cfg)
+    assert {f.name: f.read_bytes() for f in (ckpt_dir / "previous-1").glob("*.ckpt")} == old
+    assert len(list(ckpt_dir.glob("best-*.ckpt"))) == 1
+    with pytest.raises(ValueError, match="init_from=.*corner_state trains from scratch"):
+        run(_train_cfg(tiny_dataset, tmp_path / "ft", *over, f"init_from={ckpts[-1]}"))
 
 
 def test_runtime_rejects_missing_and_foreign_models(tmp_path):

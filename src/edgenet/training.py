@@ -47,15 +47,43 @@ def set_aside_checkpoints(ckpt_dir: Path) -> Path | None:
     return dest
 
 
-def run(cfg: DictConfig) -> float | None:
+def setup(cfg: DictConfig):
+    """Threads and seed set, the dataset made if it is missing; returns (datamodule, model)."""
     if cfg.get("threads"):
         import torch
 
         torch.set_num_threads(int(cfg.threads))
     pl.seed_everything(int(cfg.seed), workers=True)
     ensure_dataset(cfg)
-    dm = hydra.utils.instantiate(cfg.datamodule)
-    model = hydra.utils.instantiate(cfg.model)
+    return hydra.utils.instantiate(cfg.datamodule), hydra.utils.instantiate(cfg.model)
+
+
+def fit(cfg: DictConfig, model, dm):
+    """Fit (or resume with cfg.ckpt_path) into cfg.paths.output_dir, an earlier run's checkpoints
+    there set aside first; returns (metric, best checkpoint or None, output folder), the metric
+    the best checkpoint's score where there is one (what a sweeper optimises)."""
+    trainer, callbacks = make_trainer(cfg)
+    if not cfg.get("ckpt_path"):  # a resume goes on from its own checkpoints
+        for cb in callbacks:
+            if isinstance(cb, pl.callbacks.ModelCheckpoint) and cb.dirpath:
+                set_aside_checkpoints(Path(cb.dirpath))
+    out = Path(cfg.paths.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+    trainer.fit(model, datamodule=dm, ckpt_path=cfg.get("ckpt_path"), weights_only=True)
+    metric = trainer.callback_metrics.get(cfg.optimized_metric)
+    best = None
+    for cb in callbacks:
+        if isinstance(cb, pl.callbacks.ModelCheckpoint) and cb.best_model_path:
+            best = cb.best_model_path
+            log.info("best checkpoint %s (%s = %s)", best, cb.monitor, cb.best_model_score)
+            if cb.best_model_score is not None:
+                metric = cb.best_model_score
+    return (None if metric is None else float(metric)), best, out
+
+
+def run(cfg: DictConfig) -> float | None:
+    dm, model = setup(cfg)
     if cfg.get("init_from"):
         # fine-tuning: start from a checkpoint's weights (and measured buffers) with a fresh
         # optimiser, schedule and budget; ckpt_path instead resumes the very same run
@@ -75,26 +103,10 @@ def run(cfg: DictConfig) -> float | None:
         if model.ema_net is not None:
             model.ema_net.load_state_dict(model.net.state_dict())
         log.info("initialised %s from %s", model.kind, cfg.init_from)
-    trainer, callbacks = make_trainer(cfg)
-    if not cfg.get("ckpt_path"):  # a resume goes on from its own checkpoints
-        for cb in callbacks:
-            if isinstance(cb, pl.callbacks.ModelCheckpoint) and cb.dirpath:
-                set_aside_checkpoints(Path(cb.dirpath))
-    out = Path(cfg.paths.output_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
-    trainer.fit(model, datamodule=dm, ckpt_path=cfg.get("ckpt_path"), weights_only=True)
-    metric = trainer.callback_metrics.get(cfg.optimized_metric)
-    best = None
-    for cb in callbacks:
-        if isinstance(cb, pl.callbacks.ModelCheckpoint) and cb.best_model_path:
-            best = cb.best_model_path
-            log.info("best checkpoint %s (%s = %s)", best, cb.monitor, cb.best_model_score)
-            if cb.best_model_score is not None:
-                metric = cb.best_model_score
+    metric, best, out = fit(cfg, model, dm)
     if cfg.export_onnx and best and not cfg.trainer.get("fast_dev_run"):
         from .export import export_checkpoint
 
         onnx_path = export_checkpoint(best, out / "model.onnx")
         log.info("exported %s", onnx_path)
-    return None if metric is None else float(metric)
+    return metric

@@ -434,28 +434,13 @@ def export(module: CornerStateModule, path, opset: int = 17) -> Path:
 def run(cfg) -> float | None:
     """train.py's recipe for model=corner_state and model=corner_locator (Lightning; same
     checkpoints, logs and export as the edge classifiers)."""
-    import hydra
-    from omegaconf import OmegaConf
+    from edgenet.training import fit, setup
 
-    from clothsim.generate import ensure_dataset
-    from edgenet.training import make_trainer
-
-    if cfg.get("threads"):
-        torch.set_num_threads(int(cfg.threads))
-    pl.seed_everything(int(cfg.seed), workers=True)
-    ensure_dataset(cfg)
-    dm = hydra.utils.instantiate(cfg.datamodule)
-    model = hydra.utils.instantiate(cfg.model)
-    trainer, callbacks = make_trainer(cfg)
-    out = Path(cfg.paths.output_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
-    trainer.fit(model, datamodule=dm, ckpt_path=cfg.get("ckpt_path"), weights_only=True)
-    metric = trainer.callback_metrics.get(cfg.optimized_metric)
-    for cb in callbacks:
-        if isinstance(cb, pl.callbacks.ModelCheckpoint) and cb.best_model_path:
-            if cb.best_model_score is not None:
-                metric = cb.best_model_score
-            if cfg.export_onnx and not cfg.trainer.get("fast_dev_run"):
-                log.info("exported %s", export(load_checkpoint(cb.best_model_path, model.kind), out / "model.onnx"))
-    return None if metric is None else float(metric)
+    if cfg.get("init_from"):
+        raise ValueError(f"init_from={cfg.init_from}: fine-tuning from a checkpoint is for the edge "
+                         f"models; model={cfg.model.net.name} trains from scratch (resume a run with ckpt_path)")
+    dm, model = setup(cfg)
+    metric, best, out = fit(cfg, model, dm)
+    if best and cfg.export_onnx and not cfg.trainer.get("fast_dev_run"):
+        log.info("exported %s", export(load_checkpoint(best, model.kind), out / "model.onnx"))
+    return metric
