@@ -19,17 +19,17 @@ import sys
 import numpy as np
 
 import unfolding  # noqa: F401  (import before clothsim)
-from clothsim.dataset import Dataset, held_pixel
+from clothsim.dataset import Dataset
 from clothsim.states import FORWARD_VISIBLE, REAL_CORNER, STATE_NAMES
-from unfolding.corners import PHYSICAL, analyse
 
 
 def aims(root: str, cfg: dict, every: int = 1, configs=None, locator=None) -> dict:
     """{state name: [(distance px, distance m) or None when the planner finds no target]}"""
     from unfolding.policy import FoldingPolicy
+    from unfolding.views import ViewReader
 
-    ccfg, gamma = cfg["policy"]["corners"], cfg["world"]["labels"]["gamma"]
-    policy = FoldingPolicy(cfg["policy"], gamma, None, locator)
+    views = ViewReader(cfg=cfg)
+    policy = FoldingPolicy(cfg["policy"], views.gamma, None, locator)
     use = {STATE_NAMES.index(n) for n in (cfg["policy"].get("locator") or {}).get("states") or ()}
     ds = Dataset(root)
     out = {STATE_NAMES[s]: [] for s in (REAL_CORNER, FORWARD_VISIBLE)}
@@ -38,14 +38,10 @@ def aims(root: str, cfg: dict, every: int = 1, configs=None, locator=None) -> di
         c = ds.configuration(i)
         held = int(c["held_corner"])
         for v in range(0, c["depth"].shape[0], every):
-            depth, z = c["depth"][v], float(c["z_ee"][v])
-            lab = c["labels_exact"][v]
-            rr, cc = np.nonzero(lab)
             K = c["intrinsics"][v].astype(float)
-            hp = held_pixel(c, v)
-            prob = (lab[rr, cc] == PHYSICAL).astype(np.float32)
-            an = analyse(depth, z, gamma, rr, cc, prob, ccfg, held_px=hp)
-            found = locator.locations(depth, z, rr, cc, prob, an) if locator is not None else {}
+            view = views.read(c, v, "exact")
+            z, an = view.z_ee, view.analysis
+            found = locator.locations(*view) if locator is not None else {}
             free = [k for k in range(4) if k != held and c["corner_visible"][v][k]]
             for s in ("left", "right"):
                 st = int(c[f"{s}_state"][v])

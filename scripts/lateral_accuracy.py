@@ -26,9 +26,8 @@ import sys
 import numpy as np
 
 import unfolding  # noqa: F401  (import before clothsim)
-from clothsim.dataset import Dataset, held_pixel
+from clothsim.dataset import Dataset
 from clothsim.states import STATE_NAMES
-from unfolding.corners import PHYSICAL, analyse
 
 
 def count(M, hits, key: str, config: int, true: int, pred: int):
@@ -74,13 +73,10 @@ def main():
     a = ap.parse_args()
     from unfolding.policy import read_state
     from unfolding.statetrain import val_configurations
-    from omegaconf import OmegaConf
-    from clothsim.configs import compose
-    from edgenet.runtime import OnnxPerception
-    cfg = OmegaConf.to_container(compose("evaluate", []), resolve=True)
-    ccfg, gamma = cfg["policy"]["corners"], cfg["world"]["labels"]["gamma"]
-    perc = None if a.own == "none" else OnnxPerception(own=a.own, beta=cfg["beta"], threshold=cfg["threshold"])
     from unfolding.statenet import CornerStateModel
+    from unfolding.views import ViewReader
+
+    views = ViewReader(own=None if a.own == "none" else a.own)
     tta = None if a.tta_relief is None else {"relief": a.tta_relief, "shift_px": a.tta_shift}
     specs = [(p, None) for p in a.state_model] + ([(p, tta) for p in a.state_model] if tta else [])
     sms = {("model" if len(specs) == 1 else f"model{j}"): CornerStateModel(p, tta=t)
@@ -103,22 +99,14 @@ def main():
         for i in idx:
             c = ds.configuration(i)
             for v in range(0, c["depth"].shape[0], a.every):
-                depth, z = c["depth"][v], float(c["z_ee"][v])
                 gt = {"left": int(c["left_state"][v]), "right": int(c["right_state"][v])}
-                lab = c["labels_exact"][v]
-                rr, cc = np.nonzero(lab)
-                ex = (rr, cc, (lab[rr, cc] == PHYSICAL).astype(np.float32))
-                edge_sets = [("oracle", ex)]
-                if perc is not None:
-                    r = perc.predict(depth, z, "own")
-                    edge_sets.append(("own", (r.rows, r.cols, r.prob)))
-                hp = held_pixel(c, v)
-                for name, e in edge_sets:
-                    an = analyse(depth, z, gamma, *e, ccfg, held_px=hp)
+                # the mesh's exact edges ("oracle") and, with --own, the own model's
+                for name, source in [("oracle", "exact")] + ([("own", "own")] if views.perc is not None else []):
+                    view = views.read(c, v, source)
                     for s in ("left", "right"):
-                        count(M, hits, name, i, gt[s], an[s].state)
+                        count(M, hits, name, i, gt[s], view.analysis[s].state)
                     for mk, sm in sms.items():
-                        pr = sm.probabilities(depth, z, *e, an)
+                        pr = sm.probabilities(*view)
                         for s in ("left", "right"):
                             count(M, hits, f"{mk}_{name}", i, gt[s], int(np.argmax(pr[s])) if s in pr else 4)
                             if a.hidden_min_p is not None:

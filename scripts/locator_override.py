@@ -31,14 +31,13 @@ from pathlib import Path
 import numpy as np
 
 import unfolding  # noqa: F401  (import before clothsim)
-from clothsim.dataset import Dataset, held_pixel
+from clothsim.dataset import Dataset
 from clothsim.states import BACKWARD, FORWARD_HIDDEN, FORWARD_VISIBLE, REAL_CORNER, UNKNOWN
-from unfolding.corners import analyse
 
 FIELDS = ("true", "read", "present", "aimed", "hit", "config")
 
 
-def collect(root, perc, policy, sm, loc, ccfg, gamma, tol: float, every: int = 1) -> dict:
+def collect(root, views, policy, sm, loc, tol: float, every: int = 1) -> dict:
     """{field: array} over the lateral points of every every-th view (FIELDS; aimed: the locator's
     target was taken; hit: it lies within tol metres of a free adjacent corner in view)."""
     from tqdm import tqdm
@@ -52,14 +51,10 @@ def collect(root, perc, policy, sm, loc, ccfg, gamma, tol: float, every: int = 1
         c = ds.configuration(i)
         held = int(c["held_corner"])
         for v in range(0, c["depth"].shape[0], every):
-            depth, z = c["depth"][v], float(c["z_ee"][v])
             K = c["intrinsics"][v].astype(float)
-            r = perc.predict(depth, z, "own")
-            e = (r.rows, r.cols, r.prob)
-            hp = held_pixel(c, v)
-            an = analyse(depth, z, gamma, *e, ccfg, held_px=hp)
-            pr = sm.probabilities(depth, z, *e, an)
-            lo = loc.locations(depth, z, *e, an)
+            view = views.read(c, v)
+            z, an = view.z_ee, view.analysis
+            pr, lo = sm.probabilities(*view), loc.locations(*view)
             free = [k for k in ((held + 1) % 4, (held + 3) % 4) if held >= 0 and c["corner_visible"][v][k]]
             for s in ("left", "right"):
                 if s not in pr or s not in lo:
@@ -139,19 +134,16 @@ def main(argv=None) -> int:
         held = sum(r[4] == "corner" for r in rows)
         print(f"{len(rows)} override grasps in {len({r[:2] for r in rows})} attempts; {held} held a corner")
         return 0
-    from omegaconf import OmegaConf
-
-    from clothsim.configs import compose
-    from edgenet.runtime import OnnxPerception
     from unfolding.policy import FoldingPolicy
     from unfolding.statenet import CornerLocatorModel, CornerStateModel
+    from unfolding.views import ViewReader
 
     bands = [float(b) for b in a.bands.split(",")]
-    cfg = OmegaConf.to_container(compose("evaluate", a.overrides), resolve=True)
-    ccfg, gamma = cfg["policy"]["corners"], cfg["world"]["labels"]["gamma"]
+    views = ViewReader(overrides=a.overrides)
+    cfg = views.cfg
     tol = float(cfg["world"]["success"]["corner_tol"])
-    policy = FoldingPolicy(cfg["policy"], gamma)
-    perc = sm = loc = None
+    policy = FoldingPolicy(cfg["policy"], views.gamma)
+    sm = loc = None
     for root in a.datasets:
         if not (Path(root) / "manifest.json").exists():
             raise SystemExit(f"error: {root} is not a dataset (no manifest.json); generate one with "
@@ -161,11 +153,11 @@ def main(argv=None) -> int:
             z = np.load(cache)
             d = {k: z[k] for k in FIELDS}
         else:
-            if perc is None:
-                perc = OnnxPerception(own=cfg["models"]["own"], beta=cfg["beta"], threshold=cfg["threshold"])
+            if sm is None:
+                views.load_own(cfg["models"]["own"])
                 sm = CornerStateModel(cfg["models"]["corner_state"])
                 loc = CornerLocatorModel(cfg["models"]["corner_locator"])
-            d = collect(root, perc, policy, sm, loc, ccfg, gamma, tol, a.every)
+            d = collect(root, views, policy, sm, loc, tol, a.every)
             if cache is not None:
                 tmp = cache.with_suffix(".tmp.npz")
                 np.savez(tmp, **d)

@@ -13,7 +13,7 @@ import sys
 import numpy as np
 
 import unfolding  # noqa: F401  (import before clothsim)
-from clothsim.dataset import Dataset, held_pixel
+from clothsim.dataset import Dataset
 
 THRESHOLDS = (0.0, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95)
 
@@ -37,31 +37,21 @@ def main(argv=None) -> int:
     ap.add_argument("--state-model", required=True, help="corner-state ONNX (train.py model=corner_state)")
     ap.add_argument("--own", default="models/own.onnx", help="the own edge model's ONNX")
     a = ap.parse_args(argv)
-    from omegaconf import OmegaConf
-
-    from clothsim.configs import compose
-    from edgenet.runtime import OnnxPerception
-    from unfolding.corners import analyse
     from unfolding.statenet import CornerStateModel
+    from unfolding.views import ViewReader
 
     try:
         ds = Dataset(a.dataset)
         sm = CornerStateModel(a.state_model)
-        cfg = OmegaConf.to_container(compose("evaluate", []), resolve=True)
-        perc = OnnxPerception(own=a.own, beta=cfg["beta"], threshold=cfg["threshold"])
+        views = ViewReader(own=a.own)
     except (OSError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    ccfg, gamma = cfg["policy"]["corners"], cfg["world"]["labels"]["gamma"]
     probs, true = [], []
     for i in range(len(ds)):
         c = ds.configuration(i)
         for v in range(c["depth"].shape[0]):
-            depth, z = c["depth"][v], float(c["z_ee"][v])
-            r = perc.predict(depth, z, "own")
-            e = (r.rows, r.cols, r.prob)
-            held = held_pixel(c, v)
-            pr = sm.probabilities(depth, z, *e, analyse(depth, z, gamma, *e, ccfg, held_px=held))
+            pr = sm.probabilities(*views.read(c, v))
             for side in ("left", "right"):
                 if side in pr:
                     probs.append(pr[side])

@@ -13,14 +13,10 @@ import argparse
 import numpy as np
 
 import unfolding  # noqa: F401  (import-order guard)
-from omegaconf import OmegaConf
-
-from clothsim.configs import compose
-from clothsim.dataset import Dataset, held_pixel
-from edgenet.runtime import OnnxPerception
-from unfolding.corners import analyse
+from clothsim.dataset import Dataset
 from unfolding.statenet import CornerStateModel
 from unfolding.statetrain import val_configurations
+from unfolding.views import ViewReader
 
 
 def main():
@@ -33,9 +29,7 @@ def main():
     ap.add_argument("--every", type=int, default=1, help="use every n-th view")
     ap.add_argument("--cuts", type=float, nargs="+", default=[0.5, 0.6, 0.7, 0.8])
     a = ap.parse_args()
-    cfg = OmegaConf.to_container(compose("evaluate", []), resolve=True)
-    ccfg, gamma = cfg["policy"]["corners"], cfg["world"]["labels"]["gamma"]
-    perc = OnnxPerception(own=a.own, beta=cfg["beta"], threshold=cfg["threshold"])
+    views = ViewReader(own=a.own)
     sm = CornerStateModel(a.state_model)
     ds = Dataset(a.dataset)
     val = sorted(np.asarray(val_configurations(np.arange(len(ds)), a.seed, a.val_fraction)).tolist())
@@ -43,11 +37,8 @@ def main():
     for i in val:
         c = ds.configuration(i)
         for v in range(0, c["depth"].shape[0], a.every):
-            depth, z = c["depth"][v], float(c["z_ee"][v])
-            r = perc.predict(depth, z, "own")
-            hp = held_pixel(c, v)
-            an = analyse(depth, z, gamma, r.rows, r.cols, r.prob, ccfg, held_px=hp)
-            pr = sm.probabilities(depth, z, r.rows, r.cols, r.prob, an)
+            view = views.read(c, v)
+            an, pr = view.analysis, sm.probabilities(*view)
             for s in ("left", "right"):
                 if s in pr:
                     y.append(int(c[f"{s}_state"][v]))

@@ -21,9 +21,8 @@ from pathlib import Path
 import numpy as np
 
 import unfolding  # noqa: F401  (import before clothsim)
-from clothsim.dataset import Dataset, held_pixel
+from clothsim.dataset import Dataset
 from clothsim.states import STATE_NAMES, UNKNOWN
-from unfolding.corners import PHYSICAL, analyse
 
 
 def fuse_presence(p, present: float, weight: float) -> np.ndarray:
@@ -49,7 +48,7 @@ def fuse_presence(p, present: float, weight: float) -> np.ndarray:
 
 
 
-def collect(root, perc, sm, loc, ccfg, gamma, validation: bool, edges: str):
+def collect(root, views, sm, loc, validation: bool, edges: str):
     from tqdm import tqdm
     from unfolding.statetrain import val_configurations
 
@@ -62,18 +61,8 @@ def collect(root, perc, sm, loc, ccfg, gamma, validation: bool, edges: str):
     for i in tqdm(idx, desc=Path(root).name):
         c = ds.configuration(i)
         for v in range(c["depth"].shape[0]):
-            depth, z = c["depth"][v], float(c["z_ee"][v])
-            if edges == "exact":
-                lab = c["labels_exact"][v]
-                rr, cc = np.nonzero(lab)
-                e = (rr, cc, (lab[rr, cc] == PHYSICAL).astype(np.float32))
-            else:
-                r = perc.predict(depth, z, "own")
-                e = (r.rows, r.cols, r.prob)
-            hp = held_pixel(c, v)
-            an = analyse(depth, z, gamma, *e, ccfg, held_px=hp)
-            pr = sm.probabilities(depth, z, *e, an)
-            lo = loc.locations(depth, z, *e, an)
+            view = views.read(c, v, edges)
+            pr, lo = sm.probabilities(*view), loc.locations(*view)
             for s in ("left", "right"):
                 if s not in pr:
                     continue
@@ -100,15 +89,13 @@ def main():
     ap.add_argument("--cache", default=None, help="npz to keep the collected points in (reused when present)")
     ap.add_argument("overrides", nargs="*", default=["models=release"], help="evaluate config overrides")
     a = ap.parse_args()
-    from omegaconf import OmegaConf
-    from clothsim.configs import compose
-    from edgenet.runtime import OnnxPerception
     from unfolding.statenet import CornerLocatorModel, CornerStateModel
+    from unfolding.views import ViewReader
 
-    cfg = OmegaConf.to_container(compose("evaluate", a.overrides), resolve=True)
-    ccfg, gamma = cfg["policy"]["corners"], cfg["world"]["labels"]["gamma"]
+    views = ViewReader(overrides=a.overrides)
+    cfg = views.cfg
+    views.load_own(cfg["models"]["own"])
     min_p = cfg["policy"]["follow"].get("min_p")
-    perc = OnnxPerception(own=cfg["models"]["own"], beta=cfg["beta"], threshold=cfg["threshold"])
     sm, loc = CornerStateModel(cfg["models"]["corner_state"]), CornerLocatorModel(cfg["models"]["corner_locator"])
     weights = [float(w) for w in a.weights.split(",")]
     for root in a.datasets:
@@ -117,7 +104,7 @@ def main():
             z = np.load(cache)
             T, P, Q = z["T"], z["P"], z["Q"]
         else:
-            T, P, Q = collect(root, perc, sm, loc, ccfg, gamma, a.validation, a.edges)
+            T, P, Q = collect(root, views, sm, loc, a.validation, a.edges)
             if cache is not None:
                 np.savez(cache, T=T, P=P, Q=Q)
         n = int((T != UNKNOWN).sum())

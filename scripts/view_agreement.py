@@ -26,8 +26,7 @@ import sys
 import numpy as np
 
 import unfolding  # noqa: F401  (import before clothsim)
-from clothsim.dataset import Dataset, held_pixel
-from unfolding.corners import analyse
+from clothsim.dataset import Dataset
 from unfolding.policy import ACTIONABLE   # the patterns that lead to a grasp, by priority
 
 
@@ -97,14 +96,11 @@ def main():
     a = ap.parse_args()
     if a.second_look is not None and not 0 < a.second_look <= 1:
         ap.error(f"--second-look must be a probability in (0, 1], got {a.second_look}")
-    from omegaconf import OmegaConf
-
-    from clothsim.configs import compose
-    from edgenet.runtime import OnnxPerception
     from unfolding.statenet import CornerStateModel
-    cfg = OmegaConf.to_container(compose("evaluate", []), resolve=True)
-    ccfg, gamma = cfg["policy"]["corners"], cfg["world"]["labels"]["gamma"]
-    perc = OnnxPerception(own=a.own, beta=cfg["beta"], threshold=cfg["threshold"])
+    from unfolding.views import ViewReader
+
+    views = ViewReader(own=a.own)
+    cfg = views.cfg
     sm = CornerStateModel(a.state_model)
     ds = Dataset(a.dataset)
     rows, preds, probs = [], [], []
@@ -114,11 +110,7 @@ def main():
         pred_side = {"left": [], "right": []}
         p_side = {"left": [], "right": []}
         for v in range(c["depth"].shape[0]):
-            depth, z = c["depth"][v], float(c["z_ee"][v])
-            r = perc.predict(depth, z, "own")
-            hp = held_pixel(c, v)
-            an = analyse(depth, z, gamma, r.rows, r.cols, r.prob, ccfg, held_px=hp)
-            pr = sm.probabilities(depth, z, r.rows, r.cols, r.prob, an)
+            pr = sm.probabilities(*views.read(c, v))
             for s in per_side:
                 pred = int(np.argmax(pr[s])) if s in pr else 4
                 per_side[s].append(pred != int(c[f"{s}_state"][v]))

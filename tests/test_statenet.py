@@ -488,3 +488,39 @@ def test_view_agreement_second_look_replays_look_again_on_turned_views():
     # no turns allowed beyond a view that is unsure again: lag 4 comes back to view 0, acted on unsure
     o = va.second_look(pred, p, wrong, 0.8, lag=4, looks=1)
     assert (o["acted"], o["right"], o["sure"]) == (1, 0, 0)
+
+
+def test_view_reader_reads_a_stored_view_as_the_planner_does(tiny_dataset):  # noqa: F811
+    """unfolding.views: the offline scripts' edges and analysis of a view equal the pieces' own."""
+    from clothsim.dataset import Dataset, held_pixel
+    from edgenet.runtime import OnnxPerception
+    from unfolding.corners import PHYSICAL, analyse
+    from unfolding.views import ViewReader
+
+    c = Dataset(tiny_dataset).configuration(0)
+    views = ViewReader(own="models/own.onnx")
+    ccfg, gamma = views.cfg["policy"]["corners"], views.cfg["world"]["labels"]["gamma"]
+    assert gamma == views.gamma and 0 < gamma < 1
+    lab = c["labels_exact"][1]
+    rr, cc = np.nonzero(lab)
+    r = OnnxPerception(own="models/own.onnx", beta=views.cfg["beta"], threshold=views.cfg["threshold"]).predict(
+        c["depth"][1], float(c["z_ee"][1]), "own")
+    for source, (er, ec, ep) in (("exact", (rr, cc, (lab[rr, cc] == PHYSICAL).astype(np.float32))),
+                                 ("own", (r.rows, r.cols, r.prob))):
+        view = views.read(c, 1, source)
+        np.testing.assert_array_equal(view.rows, er)
+        np.testing.assert_array_equal(view.cols, ec)
+        np.testing.assert_allclose(view.prob, ep)
+        want = analyse(c["depth"][1], float(c["z_ee"][1]), gamma, er, ec, ep, ccfg, held_px=held_pixel(c, 1))
+        for s in ("left", "right"):
+            assert view.analysis[s].state == want[s].state and view.analysis[s].pixel == want[s].pixel
+        depth, z, *_ = view                     # unpacks as a corner model's arguments
+        assert np.array_equal(depth, c["depth"][1]) and z == float(c["z_ee"][1])
+    assert set(np.unique(views.read(c, 1, "exact").prob)) <= {0.0, 1.0}
+    with pytest.raises(ValueError, match="edge source must be one of"):
+        views.read(c, 0, "mesh")
+    with pytest.raises(ValueError, match="needs the own edge model"):
+        ViewReader().read(c, 0)
+    # an override reaches the reader's config, and a composed config is taken as it is
+    assert ViewReader(overrides=["policy.corners.close_px=7"]).ccfg["close_px"] == 7
+    assert ViewReader(cfg=views.cfg).cfg is views.cfg

@@ -2,7 +2,6 @@
 label's verdict (errors drawn as white)."""
 from __future__ import annotations
 
-import cv2
 import numpy as np
 
 from clothsim.dataset import write_png_atomic

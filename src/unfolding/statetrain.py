@@ -18,7 +18,7 @@ import torch
 from torch import nn
 from torch.utils.data import DataLoader, TensorDataset
 
-from clothsim.dataset import Dataset, distinct_configurations, write_text_atomic
+from clothsim.dataset import Dataset, distinct_configurations
 from clothsim.states import STATE_NAMES
 
 from .corners import PHYSICAL, lateral_pixels, outline, silhouette
