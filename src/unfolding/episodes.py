@@ -172,8 +172,9 @@ def _task(task):
 
 
 # unfolding modules that no attempt runs (tables and figures from finished attempts, the model
-# release, the corner models' training): editing them leaves cached attempts valid
-NOT_IN_ATTEMPTS = ("report.py", "release.py", "statetrain.py")
+# release, the corner models' training, the offline scripts' view reader): editing them leaves
+# cached attempts valid
+NOT_IN_ATTEMPTS = ("report.py", "release.py", "statetrain.py", "views.py")
 
 
 def fingerprint(cfg: dict, method: str | None = None) -> str:
