@@ -128,6 +128,21 @@ def _frame():
     return d
 
 
+def test_preprocess_defaults_are_the_configs():
+    """Preprocess() (scripts and tests build it bare) holds the values train.py's config gives it:
+    the world's gamma and Canny settings and the preprocess group, so the two cannot drift apart."""
+    from omegaconf import OmegaConf
+
+    from clothsim.configs import compose
+
+    cfg = compose("train", [])
+    assert Preprocess.from_dict(OmegaConf.to_container(cfg.preprocess, resolve=True)) == Preprocess()
+    w = OmegaConf.to_container(cfg.world.labels, resolve=True)
+    pp = Preprocess()
+    assert (pp.gamma, pp.canny_low, pp.canny_high, pp.canny_aperture) == (
+        w["gamma"], w["canny"]["low"], w["canny"]["high"], w["canny"]["aperture"])
+
+
 def test_bad_frames_get_clear_errors():
     pp = Preprocess()
     d = _frame()
