@@ -524,3 +524,47 @@ def test_view_reader_reads_a_stored_view_as_the_planner_does(tiny_dataset):  # n
     # an override reaches the reader's config, and a composed config is taken as it is
     assert ViewReader(overrides=["policy.corners.close_px=7"]).ccfg["close_px"] == 7
     assert ViewReader(cfg=views.cfg).cfg is views.cfg
+
+
+def test_context_channels_are_a_wider_window_about_the_same_point():
+    """model.input.context_rel: channels 4-7 are the plain input of a window context_rel of the
+    silhouette's height wide (clamped by max_context_px); the first four are unchanged; the edge
+    flips reach both windows' edges and the relief factor both depths; detail_m with it is refused."""
+    import torch
+    from clothsim.configs import compose
+    from omegaconf import OmegaConf
+
+    from unfolding.statenet import channels, window_size
+    from unfolding.statetrain import CornerStateModule
+
+    depth, mask = _blank()
+    mask[10:50, 30:60] = True                       # silhouette 40 px high
+    depth[mask] = 1.10
+    rows, cols, prob = np.array([25, 35, 12]), np.array([33, 44, 58]), np.array([0.9, 0.1, 0.8], np.float32)
+    cfg = dict(CFG, window_rel=0.5, min_window_px=8, max_window_px=100, size=20)
+    plain = lateral_input(depth, 1.0, mask, rows, cols, prob, (30, 30), "left", cfg)
+    ctx = dict(cfg, context_rel=1.0, max_context_px=100)
+    x = lateral_input(depth, 1.0, mask, rows, cols, prob, (30, 30), "left", ctx)
+    assert x.shape == (8, 20, 20) and len(channels(ctx)) == 8 and channels(ctx)[4] == "context_depth"
+    np.testing.assert_array_equal(x[:4], plain)
+    assert window_size(mask, ctx) == 20 and window_size(mask, ctx, context=True) == 40
+    wide = lateral_input(depth, 1.0, mask, rows, cols, prob, (30, 30), "left", dict(cfg, window_rel=1.0))
+    np.testing.assert_array_equal(x[4:], wide)
+    assert x[6].sum() > plain[2].sum()              # the wider window holds the far physical pixel too
+    assert window_size(mask, dict(ctx, max_context_px=30), context=True) == 30
+    with pytest.raises(ValueError, match="detail_m and model.input.context_rel"):
+        lateral_input(depth, 1.0, mask, rows, cols, prob, (30, 30), "left", dict(ctx, detail_m=0.04))
+    # training's augment: flips in both edge pairs, one relief factor for both depth channels
+    m_cfg = OmegaConf.to_container(compose("train", ["model=corner_state", "model.input.context_rel=1.0"]).model,
+                                   resolve=True)
+    aug = dict(m_cfg["augment"], flip_edges=0.5, shift_px=0, relief=[0.5, 0.8])
+    m = CornerStateModule(net=m_cfg["net"], input=m_cfg["input"], optimizer=m_cfg["optimizer"], augment=aug)
+    assert m.net(torch.zeros(2, 8, 80, 80)).shape == (2, 5)
+    torch.manual_seed(0)
+    t = torch.zeros(4, 8, 80, 80)
+    t[:, 0] = t[:, 4] = -0.5
+    t[:, 2, 10:20, 10] = t[:, 6, 30:50, 40] = 1  # physical runs in both windows
+    y, _ = m._augment(t.clone())
+    assert (y[:, 3] > 0).any() and (y[:, 7] > 0).any()            # some of each window's edges flipped
+    assert torch.equal(y[:, 2] + y[:, 3], t[:, 2] + t[:, 3]) and torch.equal(y[:, 6] + y[:, 7], t[:, 6] + t[:, 7])
+    assert torch.allclose(y[:, 0], y[:, 4]) and not torch.allclose(y[:, 0], t[:, 0])

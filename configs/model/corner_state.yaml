@@ -22,6 +22,9 @@ model:
     min_cloth_px: 200      # as policy.corners.min_cloth_px
     detail_m: null         # m: a 5th channel, the cloth's depth about its median in the window / detail_m
                            # (clipped to +-1; null = off, the 4-channel input of the models trained so far)
+    context_rel: null      # a second, wider window about the same point (side / the silhouette's height),
+                           # its 4 channels after the first 4 at the same net size (null = off; not with detail_m)
+    max_context_px: 400    # px: the context window's clamp (min_window_px is shared)
   optimizer: {name: adamw, lr: 1.0e-3, weight_decay: 1.0e-4}
   augment:
     flip_edges: 0.05       # fraction of edge pixels whose class is swapped (edge-classifier errors)

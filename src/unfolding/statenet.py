@@ -29,7 +29,14 @@ CHANNELS = ("depth", "silhouette", "physical", "non_physical")
 def channels(cfg: dict) -> tuple:
     """The input's channels: CHANNELS, plus "detail" when cfg["detail_m"] is set (the cloth's depth
     about its median in the window, / detail_m: a fold's centimetres of relief, which the depth
-    channel's +-gamma scale makes a few hundredths)."""
+    channel's +-gamma scale makes a few hundredths), or CHANNELS again for a wider context window
+    when cfg["context_rel"] is set (channel 4 is then the context's depth: the relief augmentation
+    and test-time augmentation scale channel 4 as they do the detail channel)."""
+    if cfg.get("detail_m") and cfg.get("context_rel"):
+        raise ValueError("model.input.detail_m and model.input.context_rel cannot both be set: "
+                         "each adds channels after the first four")
+    if cfg.get("context_rel"):
+        return CHANNELS + tuple(f"context_{c}" for c in CHANNELS)
     return CHANNELS + (("detail",) if cfg.get("detail_m") else ())
 
 
@@ -41,22 +48,36 @@ def window_bounds(point, side: str, window: int, lead: float):
     return r - window // 2, c0
 
 
-def window_size(mask, cfg: dict) -> int:
+def window_size(mask, cfg: dict, context: bool = False) -> int:
     """Window side in pixels: a fixed fraction of the silhouette's height, so that a small or far
-    cloth fills the window as the training towel does (clamped to [min_window_px, max_window_px])."""
+    cloth fills the window as the training towel does (clamped to [min_window_px, max_window_px]);
+    context=True: the wider context window's (context_rel, clamped to [min_window_px, max_context_px])."""
     rows = np.flatnonzero(np.asarray(mask).any(1))
     h = rows[-1] - rows[0] + 1 if len(rows) else 0
-    w = int(round(float(cfg["window_rel"]) * h))
-    return int(np.clip(w, int(cfg["min_window_px"]), int(cfg["max_window_px"])))
+    rel, top = (cfg["context_rel"], cfg["max_context_px"]) if context else (cfg["window_rel"], cfg["max_window_px"])
+    w = int(round(float(rel) * h))
+    return int(np.clip(w, int(cfg["min_window_px"]), int(top)))
 
 
 def lateral_input(depth, z_ee: float, mask, rows, cols, prob, point, side: str, cfg: dict) -> np.ndarray:
-    """(len(channels(cfg)), size, size) float32 input for one lateral point (the right side mirrored)."""
-    window, size = window_size(mask, cfg), int(cfg["size"])
+    """(len(channels(cfg)), size, size) float32 input for one lateral point (the right side mirrored);
+    with context_rel, the four channels of a wider window about the same point follow the first four."""
+    x = _window_input(depth, z_ee, mask, rows, cols, prob, point, side, cfg, window_size(mask, cfg),
+                      float(cfg.get("detail_m") or 0.0))
+    if cfg.get("context_rel"):
+        channels(cfg)                       # refuses detail_m with context_rel
+        wide = _window_input(depth, z_ee, mask, rows, cols, prob, point, side, cfg,
+                             window_size(mask, cfg, context=True), 0.0)
+        x = np.concatenate([x, wide])
+    return x
+
+
+def _window_input(depth, z_ee: float, mask, rows, cols, prob, point, side: str, cfg: dict, window: int,
+                  detail: float) -> np.ndarray:
+    size = int(cfg["size"])
     H, W = depth.shape
     r0, c0 = window_bounds(point, side, window, float(cfg["lead"]))
     gamma, thr = float(cfg["gamma"]), float(cfg["threshold"])
-    detail = float(cfg.get("detail_m") or 0.0)
     out = np.zeros((window, window, 5 if detail else 4), np.float32)
     rs0, cs0 = max(r0, 0), max(c0, 0)
     rs1, cs1 = min(r0 + window, H), min(c0 + window, W)

@@ -199,10 +199,11 @@ class CornerStateModule(pl.LightningModule):
         x = x.float()
         p = float(a["flip_edges"])
         if p > 0:   # swap a fraction of edge pixels between the physical and non-physical channels
-            flip = (torch.rand_like(x[:, 2]) < p) & ((x[:, 2] + x[:, 3]) > 0)
-            ph, nph = x[:, 2].clone(), x[:, 3].clone()
-            x[:, 2] = torch.where(flip, nph, ph)
-            x[:, 3] = torch.where(flip, ph, nph)
+            for e in (2, 6) if x.shape[1] == 8 else (2,):     # 6, 7: the context window's edges
+                flip = (torch.rand_like(x[:, e]) < p) & ((x[:, e] + x[:, e + 1]) > 0)
+                ph, nph = x[:, e].clone(), x[:, e + 1].clone()
+                x[:, e] = torch.where(flip, nph, ph)
+                x[:, e + 1] = torch.where(flip, ph, nph)
         q = float(a.get("flip_segments") or 0.0)
         if q > 0:   # whole runs of one edge class swapped, as an edge classifier on an unseen cloth errs
             x[:, 2:4] = flip_segments(x[:, 2:4], q)
@@ -211,7 +212,7 @@ class CornerStateModule(pl.LightningModule):
             lo, hi = (float(v) for v in rel)     # cloths hang with proportionally less or more relief
             f = torch.exp(torch.empty(len(x), device=x.device).uniform_(np.log(lo), np.log(hi)))
             x[:, 0] = (x[:, 0] * f[:, None, None]).clamp(-1, 1)
-            if x.shape[1] > 4:      # the detail channel is relief too
+            if x.shape[1] > 4:      # the detail channel, or the context window's depth, is relief too
                 x[:, 4] = (x[:, 4] * f[:, None, None]).clamp(-1, 1)
         s, dy, dx = int(a["shift_px"]), 0, 0
         if s > 0:
