@@ -17,6 +17,10 @@ With two or more --state-model, each later model is compared with the first, con
 configuration: the views of one configuration show one hanging shape, so the lateral points are
 not independent, and the difference's 95 % interval comes from resampling whole configurations
 (--bootstrap resamples, seeded).
+
+--arm NAME MODEL [MODEL ...] (repeatable) groups state models, e.g. one recipe trained with several
+seeds: an arm's accuracy pools its members' lateral points (the mean over seeds), and each later arm
+is compared with the first the same way, so a recipe is judged on more than one training run.
 """
 from __future__ import annotations
 
@@ -56,6 +60,9 @@ def main():
                     help="the own edge model's ONNX, or 'none' to score the oracle (mesh) edges only")
     ap.add_argument("--state-model", action="append", default=[],
                     help="corner-state ONNX (train.py model=corner_state); repeat to score several side by side")
+    ap.add_argument("--arm", nargs="+", action="append", default=[], metavar=("NAME", "MODEL"),
+                    help="a named group of corner-state ONNX (e.g. one recipe's seeds); its members join "
+                         "--state-model; repeat for each arm, the first is the reference")
     ap.add_argument("--tta-relief", type=float, nargs="+", default=None,
                     help="also score each --state-model with test-time augmentation (policy.state_tta): these relief factors")
     ap.add_argument("--tta-shift", type=int, default=0, help="with --tta-relief: policy.state_tta.shift_px")
@@ -71,6 +78,10 @@ def main():
     ap.add_argument("--validation", action="store_true",
                     help="only the corner-state recipe's validation configurations (seed 0, val_fraction 0.2)")
     a = ap.parse_args()
+    for arm in a.arm:
+        if len(arm) < 2:
+            ap.error(f"--arm {' '.join(arm)}: expected a name and at least one model")
+        a.state_model += [m for m in arm[1:] if m not in a.state_model]
     from unfolding.policy import read_state
     from unfolding.statetrain import val_configurations
     from unfolding.statenet import CornerStateModel
@@ -83,6 +94,10 @@ def main():
            for j, (p, t) in enumerate(specs)}
     for k, (p, t) in zip(sms, specs):
         print(f"{k} = {p}" + (f" (tta {t})" if t else ""))
+    arms = {arm[0]: [next(k for k, (p, t) in zip(sms, specs) if p == m and t is None) for m in arm[1:]]
+            for arm in a.arm}
+    for name, keys in arms.items():
+        print(f"arm {name} = {', '.join(keys)}")
     pooled = {}        # key -> {(dataset, configuration): [correct, total]} over every dataset (--pool)
     for root in a.datasets:
         ds = Dataset(root)
@@ -123,6 +138,7 @@ def main():
         for k, h in hits.items():
             pooled.setdefault(k, {}).update({(root, c): v for c, v in h.items()})
         print_differences(sms, hits, a.bootstrap)
+        print_arms(arms, hits, a.bootstrap)
     if a.pool and len(a.datasets) > 1:
         print(f"\n== pooled over {len(a.datasets)} datasets")
         for k, h in pooled.items():
@@ -130,6 +146,49 @@ def main():
                 n = sum(v[1] for v in h.values())
                 print(f"{k:>14}: {100 * sum(v[0] for v in h.values()) / n:5.1f} % of {n} lateral points")
         print_differences(sms, pooled, a.bootstrap)
+        print_arms(arms, pooled, a.bootstrap)
+
+
+def arm_hits(hits: dict, keys) -> dict:
+    """{configuration: [correct, total]} summed over the arm's members' hits."""
+    out: dict = {}
+    for k in keys:
+        for c, (ok, n) in hits[k].items():
+            v = out.setdefault(c, [0, 0])
+            v[0] += ok
+            v[1] += n
+    return out
+
+
+def rate_difference(ref: dict, other: dict, n: int, seed: int = 0):
+    """As paired_difference, for counts whose totals may differ (arms of unequal size): the
+    difference of the two accuracies, resampling whole configurations."""
+    cfgs = sorted(ref)
+    a = np.array([ref[c] for c in cfgs], float)
+    b = np.array([other[c] for c in cfgs], float)
+    diff = lambda k: 100 * (b[k, 0].sum() / b[k, 1].sum() - a[k, 0].sum() / a[k, 1].sum())
+    rng = np.random.default_rng(seed)
+    boot = [diff(rng.integers(0, len(cfgs), len(cfgs))) for _ in range(int(n))]
+    return diff(np.arange(len(cfgs))), *np.percentile(boot, [2.5, 97.5]), len(cfgs)
+
+
+def print_arms(arms: dict, hits: dict, bootstrap: int):
+    """Each arm's accuracy per edge set, and each later arm's difference from the first."""
+    if not arms:
+        return
+    edge_sets = sorted({k.split("_", 1)[1] for k in hits if k.startswith("model") and "_" in k and hits[k]})
+    first = next(iter(arms))
+    for e in edge_sets:
+        pooled = {name: arm_hits(hits, [f"{k}_{e}" for k in keys]) for name, keys in arms.items()}
+        for name, h in pooled.items():
+            n = sum(v[1] for v in h.values())
+            print(f"arm {name} ({e}): {100 * sum(v[0] for v in h.values()) / n:5.1f} % of {n} lateral-point readings "
+                  f"({len(arms[name])} models)")
+        for name, h in pooled.items():
+            if name != first and bootstrap > 0:
+                d, lo, hi, n = rate_difference(pooled[first], h, bootstrap)
+                print(f"arm {name} - arm {first} ({e}): {d:+.1f} points, 95 % interval over {n} resampled "
+                      f"configurations [{lo:+.1f}, {hi:+.1f}]")
 
 
 def print_differences(sms: dict, hits: dict, bootstrap: int):

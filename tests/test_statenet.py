@@ -143,6 +143,18 @@ def test_train_export_and_runtime_agree(tiny_dataset, tmp_path):  # noqa: F811
     paired = [ln for ln in r.stdout.splitlines() if " - model0_" in ln]
     assert paired == ["model1_oracle - model0_oracle: +0.0 points, 95 % interval over 3 resampled configurations "
                       "[+0.0, +0.0]"], r.stdout
+    # arms: groups of models (a recipe's seeds), pooled, the later compared with the first
+    r = subprocess.run([sys.executable, "scripts/lateral_accuracy.py", str(tiny_dataset), "--own", "none",
+                        "--arm", "one", str(onnx_path), "--arm", "again", str(onnx_path), "--bootstrap", "50"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "arm again - arm one (oracle): +0.0 points, 95 % interval over 3 resampled configurations [+0.0, +0.0]" \
+        in r.stdout, r.stdout
+    assert any(ln.startswith("arm one (oracle):") and "of 18 lateral-point readings (1 models)" in ln
+               for ln in r.stdout.splitlines()), r.stdout
+    r = subprocess.run([sys.executable, "scripts/lateral_accuracy.py", str(tiny_dataset), "--own", "none",
+                        "--arm", "lonely"], capture_output=True, text=True)
+    assert r.returncode == 2 and "--arm lonely: expected a name and at least one model" in r.stderr, r.stderr
     # a second run into the same folder sets the first run's checkpoints aside, as the edge models'
     # runs do (only the new best-*.ckpt stays where a glob looks); fine-tuning is refused by name
     ckpt_dir = ckpts[-1].parent
@@ -368,6 +380,24 @@ def test_detail_channel_is_the_relief_about_the_windows_median():
     assert y.shape == (5, 20, 20)
     np.testing.assert_array_equal(y[:4], lateral_input(depth, 1.0, mask, rows, cols, prob, (30, 30), "left", half))
     np.testing.assert_allclose(y[4], x[4].reshape(20, 2, 20, 2).mean((1, 3)), atol=1e-6)
+
+
+def test_arms_pool_their_members_and_compare_accuracies():
+    """lateral_accuracy's arms: counts summed over members per configuration; the difference is of
+    accuracies, so arms of unequal size compare (hand-counted)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("lateral_accuracy", "scripts/lateral_accuracy.py")
+    la = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(la)
+    hits = {"model0_own": {0: [5, 10], 1: [6, 10]}, "model1_own": {0: [7, 10], 1: [8, 10]},
+            "model2_own": {0: [9, 10], 1: [9, 10]}}
+    pair = la.arm_hits(hits, ["model0_own", "model1_own"])
+    assert pair == {0: [12, 20], 1: [14, 20]}                    # 26 of 40: 65 %
+    d, lo, hi, n = la.rate_difference(pair, hits["model2_own"], 300)
+    assert n == 2 and d == pytest.approx(100 * (18 / 20 - 26 / 40))  # 90 % - 65 %
+    assert lo <= d <= hi
+    assert la.rate_difference(pair, pair, 50)[:3] == (0.0, 0.0, 0.0)
 
 
 def test_paired_difference_resamples_whole_configurations():
