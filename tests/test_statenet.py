@@ -598,3 +598,48 @@ def test_context_channels_are_a_wider_window_about_the_same_point():
     assert (y[:, 3] > 0).any() and (y[:, 7] > 0).any()            # some of each window's edges flipped
     assert torch.equal(y[:, 2] + y[:, 3], t[:, 2] + t[:, 3]) and torch.equal(y[:, 6] + y[:, 7], t[:, 6] + t[:, 7])
     assert torch.allclose(y[:, 0], y[:, 4]) and not torch.allclose(y[:, 0], t[:, 0])
+
+
+def test_state_confusions_draws_the_windows_of_a_confusion(tiny_dataset, tmp_path):  # noqa: F811
+    """scripts/state_confusions.py: the picture of a window (depth grey on the silhouette, edge
+    classes coloured), and on a dataset the counts it prints add up and its PNG is written."""
+    import importlib.util
+    import subprocess
+    import sys
+
+    from clothsim.dataset import Dataset
+    from clothsim.states import STATE_NAMES
+
+    spec = importlib.util.spec_from_file_location("state_confusions", "scripts/state_confusions.py")
+    sc = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(sc)
+    x = np.zeros((4, 10, 10), np.float32)
+    x[1, 2:8, 2:8] = 1
+    x[0, 2:8, 2:8] = -1.0                          # nearest: darkest cloth grey
+    x[2, 3, 3] = x[3, 4, 4] = 1
+    im = sc.window_picture(x, scale=2)
+    assert im.shape == (20, 20, 3) and im.dtype == np.uint8
+    assert tuple(im[0, 0]) == (25, 25, 25) and tuple(im[5, 5]) == (70, 70, 70)
+    assert tuple(im[6, 6]) == (0, 220, 0) and tuple(im[8, 8]) == (230, 30, 30)
+
+    ds = Dataset(tiny_dataset)
+    states = np.concatenate([np.r_[ds.configuration(i)["left_state"], ds.configuration(i)["right_state"]]
+                             for i in range(len(ds))])
+    true = int(np.bincount(states, minlength=5).argmax())
+    read = (true + 1) % 5
+    out = tmp_path / "conf.png"
+    r = subprocess.run([sys.executable, "scripts/state_confusions.py", str(tiny_dataset), "--state-model",
+                        "models/corner_state.onnx", "--edges", "exact", "--true", STATE_NAMES[true],
+                        "--read", STATE_NAMES[read], "--max", "2", "--out", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    import re
+    m = re.search(r"(\d+) \w+ points \(exact edges\): (\d+) read \w+, (\d+) read right; drawn (\d+) and (\d+)", r.stdout)
+    assert m, r.stdout
+    n, k_read, k_right, d_read, d_right = (int(g) for g in m.groups())
+    assert 0 < n <= int((states == true).sum()) and k_read + k_right <= n
+    assert d_read == min(k_read, 2) and d_right == min(k_right, 2)
+    assert out.exists() and out.stat().st_size > 0
+    r = subprocess.run([sys.executable, "scripts/state_confusions.py", str(tiny_dataset), "--state-model",
+                        "models/corner_state.onnx", "--true", "unknown", "--read", "unknown", "--out", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "--true and --read must differ" in r.stderr
