@@ -14,7 +14,7 @@ import numpy as np
 
 from edgenet.pipeline import z_ee_from
 
-from .corners import PHYSICAL
+from .corners import label_edges
 from .policy import Decision, FoldingPolicy
 
 # the ONNX models each perception method needs
@@ -187,8 +187,7 @@ class OracleController(Controller):
         if labels.dtype.kind not in "iu" or labels.size and (labels.min() < 0 or labels.max() > 2):
             raise ValueError(f"labels must be integer codes 0 (no edge), 1 (physical), 2 (non-physical), "
                              f"got dtype {labels.dtype}" + (f", values {labels.min()}..{labels.max()}" if labels.size else ""))
-        rows, cols = np.nonzero(labels)
-        return rows, cols, (labels[rows, cols] == PHYSICAL).astype(np.float32)
+        return label_edges(labels)
 
 
 class HoughController(Controller):

@@ -46,6 +46,13 @@ class Lateral:
         return STATE_NAMES[self.state]
 
 
+def label_edges(labels: np.ndarray):
+    """(rows, cols, P(physical)) of an edge label map (0 none, PHYSICAL, NONPHYSICAL; P is 0 or 1):
+    labels fed to analyse as an edge classifier's output would be."""
+    rows, cols = np.nonzero(labels)
+    return rows, cols, (labels[rows, cols] == PHYSICAL).astype(np.float32)
+
+
 def silhouette(depth: np.ndarray, z_ee: float, gamma: float, close_px: int) -> np.ndarray:
     """The cloth: the largest connected part of the depth band Z_EE +- gamma, small holes closed."""
     band = ((depth > 0) & (np.abs(depth - z_ee) <= gamma)).astype(np.uint8)

@@ -21,7 +21,7 @@ from torch.utils.data import DataLoader, TensorDataset
 from clothsim.dataset import Dataset, distinct_configurations
 from clothsim.states import STATE_NAMES
 
-from .corners import PHYSICAL, lateral_pixels, outline, silhouette
+from .corners import label_edges, lateral_pixels, outline, silhouette
 from .statenet import INPUT_FORMAT, channels, heat_peak, lateral_input, to_net, window_size
 
 log = logging.getLogger(__name__)
@@ -46,9 +46,7 @@ def build_samples(root, input_cfg: dict, max_configurations=None, progress: bool
             if mask.sum() < int(input_cfg["min_cloth_px"]):
                 continue
             lat = lateral_pixels(outline(mask), float(input_cfg["tie_px"]))
-            lab = c["labels"][v]
-            rr, cc = np.nonzero(lab)
-            prob = (lab[rr, cc] == PHYSICAL).astype(np.float32)
+            rr, cc, prob = label_edges(c["labels"][v])
             for side in ("left", "right"):
                 xs.append(lateral_input(depth, z, mask, rr, cc, prob, lat[side], side, input_cfg).astype(np.float16))
                 ys.append(int(c[f"{side}_state"][v]))

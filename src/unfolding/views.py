@@ -10,16 +10,14 @@ import numpy as np
 
 from clothsim.dataset import held_pixel
 
-from .corners import PHYSICAL, analyse
+from .corners import analyse, label_edges
 
 EDGE_SOURCES = ("own", "exact")
 
 
 def exact_edges(configuration: dict, view: int):
     """(rows, cols, P(physical)) of a stored view's exact mesh edge labels (P is 0 or 1)."""
-    lab = configuration["labels_exact"][view]
-    rr, cc = np.nonzero(lab)
-    return rr, cc, (lab[rr, cc] == PHYSICAL).astype(np.float32)
+    return label_edges(configuration["labels_exact"][view])
 
 
 class View(NamedTuple):
