@@ -33,3 +33,16 @@ def full_cfg():
     def make(*extra):
         return OmegaConf.to_container(compose("generate", list(extra)), resolve=True)
     return make
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset(tmp_path_factory):
+    """Three configurations of three views from the shrunk world, shared by every test module
+    that trains on a dataset (none writes into it)."""
+    from clothsim.configs import compose
+    from clothsim.generate import generate
+
+    out = tmp_path_factory.mktemp("dataset") / "tiny"
+    cfg = OmegaConf.to_container(compose("generate", TINY + ["data.views=3", "data.configurations=3"]), resolve=True)
+    generate(cfg, out, progress=False)
+    return out

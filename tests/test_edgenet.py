@@ -18,19 +18,6 @@ from tests.conftest import TINY
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.fixture(scope="session")
-def tiny_dataset(tmp_path_factory):
-    from omegaconf import OmegaConf
-
-    from clothsim.configs import compose
-    from clothsim.generate import generate
-
-    out = tmp_path_factory.mktemp("edges") / "tiny"
-    cfg = OmegaConf.to_container(compose("generate", TINY + ["data.views=3", "data.configurations=3"]), resolve=True)
-    generate(cfg, out, progress=False)
-    return out
-
-
 def _train_cfg(dataset, tmp, *extra):
     from clothsim.configs import compose
     from omegaconf import open_dict

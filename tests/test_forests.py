@@ -290,19 +290,6 @@ def test_mean_curvature_of_plane_and_sphere():
 # --- towel models through the recipe ------------------------------------------------------------
 
 
-@pytest.fixture(scope="module")
-def tiny_dataset(tmp_path_factory):
-    from omegaconf import OmegaConf
-
-    from clothsim.configs import compose
-    from clothsim.generate import generate
-
-    out = tmp_path_factory.mktemp("forests") / "tiny"
-    cfg = OmegaConf.to_container(compose("generate", TINY + ["data.views=3", "data.configurations=3"]), resolve=True)
-    generate(cfg, out, progress=False)
-    return out
-
-
 FAST = ["model.trees=2", "model.tests=40", "model.thresholds=8", "model.progress=false"]
 
 

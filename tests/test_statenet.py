@@ -4,7 +4,7 @@ import pytest
 
 from unfolding.statenet import CornerLocatorModel, CornerStateModel, heat_peak, lateral_input, to_frame, to_net
 
-from .test_edgenet import _train_cfg, tiny_dataset  # noqa: F401  (session fixture)
+from .test_edgenet import _train_cfg
 
 CFG = {"window_rel": 0.66, "min_window_px": 8, "max_window_px": 100, "size": 20, "lead": 0.15, "gamma": 0.35,
        "threshold": 0.5}
@@ -65,7 +65,7 @@ def test_window_scales_with_the_silhouette():
     assert a[1].mean() > 0.2
 
 
-def test_train_export_and_runtime_agree(tiny_dataset, tmp_path):  # noqa: F811
+def test_train_export_and_runtime_agree(tiny_dataset, tmp_path):
     import onnx
     import torch
 
@@ -205,7 +205,7 @@ def test_heat_peak_refines_the_argmax_cell():
     assert x == pytest.approx((6.4 + 0.5) * 2 - 0.5) and y == pytest.approx((4 + 0.5) * 2 - 0.5)
 
 
-def test_locator_trains_exports_and_finds_corners_in_the_frame(tiny_dataset, tmp_path):  # noqa: F811
+def test_locator_trains_exports_and_finds_corners_in_the_frame(tiny_dataset, tmp_path):
     import onnx
     import torch
 
@@ -296,7 +296,7 @@ def test_relief_augmentation_scales_only_the_depth_channel():
     assert torch.equal(m._augment(x.clone())[0], x)
 
 
-def test_extra_datasets_can_train_only_keeping_the_validation_split(tiny_dataset):  # noqa: F811
+def test_extra_datasets_can_train_only_keeping_the_validation_split(tiny_dataset):
     from clothsim.configs import compose
     from omegaconf import OmegaConf
 
@@ -520,7 +520,7 @@ def test_view_agreement_second_look_replays_look_again_on_turned_views():
     assert (o["acted"], o["right"], o["sure"]) == (1, 0, 0)
 
 
-def test_view_reader_reads_a_stored_view_as_the_planner_does(tiny_dataset):  # noqa: F811
+def test_view_reader_reads_a_stored_view_as_the_planner_does(tiny_dataset):
     """unfolding.views: the offline scripts' edges and analysis of a view equal the pieces' own."""
     from clothsim.dataset import Dataset, held_pixel
     from edgenet.runtime import OnnxPerception
@@ -600,7 +600,7 @@ def test_context_channels_are_a_wider_window_about_the_same_point():
     assert torch.allclose(y[:, 0], y[:, 4]) and not torch.allclose(y[:, 0], t[:, 0])
 
 
-def test_state_confusions_draws_the_windows_of_a_confusion(tiny_dataset, tmp_path):  # noqa: F811
+def test_state_confusions_draws_the_windows_of_a_confusion(tiny_dataset, tmp_path):
     """scripts/state_confusions.py: the picture of a window (depth grey on the silhouette, edge
     classes coloured), and on a dataset the counts it prints add up and its PNG is written."""
     import importlib.util

@@ -210,6 +210,8 @@ def test_state_rule_on_folds(world, dy, expect):
     side = "left" if gt["left"]["corner"] == 1 else "right"
     assert gt[side]["corner"] == 1
     assert gt[side]["state"] == expect, gt[side]
+    if expect == BACKWARD:
+        assert gt[side]["behind_m"] is None       # no layer of the sheet behind the folded-back corner
 
 
 def test_state_rule_on_a_curled_forward_fold(world):
@@ -233,6 +235,7 @@ def test_state_rule_on_a_curled_forward_fold(world):
     side = "left" if gt["left"]["corner"] == 1 else "right"
     assert gt[side]["corner"] == 1
     assert gt[side]["state"] == FORWARD_HIDDEN, gt[side]
+    assert 0.01 < gt[side]["behind_m"] < 0.025, gt[side]["behind_m"]   # the sheet 1.5 cm behind the tip
 
 
 @pytest.mark.slow
@@ -340,3 +343,40 @@ def test_alternating_mesh_is_its_own_mirror_image_with_the_grids_vertices(tiny_c
         assert mirror(T, *sc.cloth.grid, 0) == T or mirror(T, *sc.cloth.grid, 1) == T, name
     with pytest.raises(ValueError, match="world.cloth_mesh"):
         ClothScene(cloth_params(cfg["cloth"]), {**cfg["world"], "cloth_mesh": "hex"})
+
+
+def test_hidden_turn_counts_what_a_half_turn_shows(tiny_cfg, tmp_path):
+    """scripts/hidden_turn.py: the opposite view on an orbit (and an error without one), and on a
+    4-view dataset the rebuilt configurations give back the stored states, every hidden point is
+    counted once, and its visibility is read from the stored views."""
+    import importlib.util
+
+    from clothsim.dataset import Dataset
+    from clothsim.generate import generate
+
+    spec = importlib.util.spec_from_file_location("hidden_turn", "scripts/hidden_turn.py")
+    ht = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ht)
+    vis = np.zeros((4, 4), bool)
+    vis[2, 1] = vis[3, 3] = True
+    angles = [0.0, 90.0, 180.0, 270.0]
+    assert ht.turn_visibility(angles, vis, 0, 1, 30) == {"opposite": True, "near_opposite": True, "any": True}
+    assert ht.turn_visibility(angles, vis, 0, 3, 30) == {"opposite": False, "near_opposite": False, "any": True}
+    assert ht.turn_visibility(angles, vis, 0, 3, 90)["near_opposite"]
+    assert ht.turn_visibility(angles, vis, 1, 0, 180) == {"opposite": False, "near_opposite": False, "any": False}
+    with pytest.raises(ValueError, match="no view opposite view 0"):
+        ht.turn_visibility([0.0, 120.0, 240.0], vis[:3], 0, 1, 30)
+
+    out = tmp_path / "four_views"
+    generate(tiny_cfg("data.views=4", "data.configurations=3", "seed=0"), out, progress=False)
+    ds = Dataset(out)
+    hidden = {(i, v, s) for i in range(len(ds)) for s in ("left", "right")
+              for v, st in enumerate(ds.configuration(i)[f"{s}_state"]) if st in ht.HIDDEN}
+    assert hidden, "the seed should give the tiny dataset some hidden corners"
+    points = ht.main([str(out), "--workers", "1", "--out", str(tmp_path / "p.jsonl")])
+    assert {(p["configuration"], p["view"], p["side"]) for p in points} == hidden and len(points) == len(hidden)
+    for p in points:
+        c = ds.configuration(p["configuration"])
+        assert p["opposite"] == bool(c["corner_visible"][(p["view"] + 2) % 4, p["corner"]])
+        assert (p["behind_m"] is not None) == (p["state"] == "forward_hidden")
+    assert len((tmp_path / "p.jsonl").read_text().splitlines()) == len(points)

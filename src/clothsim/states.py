@@ -11,6 +11,7 @@ The rule (tolerances in world/towel.yaml `states`):
   5. c hidden: when the rest of the sheet (vertices at material distance >= g from c) passes
      BEHIND c, near its line of sight (within 1.5 grid spacings), c is tucked in front of the
      sheet under its own flap: FORWARD_HIDDEN. Otherwise the sheet hides c from in front: BACKWARD.
+     (`behind_m`: how far behind c the nearest such layer lies; scripts/hidden_turn.py reads it.)
   6. c outside the image, or g > max_fold * diagonal: UNKNOWN.
 """
 from __future__ import annotations
@@ -75,6 +76,7 @@ def lateral_states(scene, held_by_holder: np.ndarray, K, T_wc, depth_true, cfg) 
             near_ray = rest & (np.linalg.norm(uv - uv[cv], axis=1) <= r_px)
             behind = near_ray & (z > z[cv] + cfg["layer_gap"])
             rec["state"] = FORWARD_HIDDEN if behind.any() else BACKWARD
+            rec["behind_m"] = float((z[behind] - z[cv]).min()) if behind.any() else None   # the nearest such layer
     out["held_corner"] = hc
     out["corner_pixels"] = uv[scene.corners].tolist()
     out["corner_visible"] = vis[scene.corners].tolist()
