@@ -5,6 +5,11 @@ turns it), from a view within --within degrees of the opposite, and from any vie
 true state and, with --state-model, by the corner-state classifier's reading (own edges, as the
 planner reads a frame).
 
+It also sorts the forward-hidden points by how far behind the corner the rest of the sheet crosses
+the corner's exact pixel ray (clothsim.states.ray_layer_behind): rule 5 counts any layer more than
+world.states.layer_gap (3 mm) behind, and two layers of cloth in contact lie about two collision
+radii (cloth.radius, 3 mm) apart.
+
 Why: a backward fold's action is a Rotate, which shows the corner from the other face, and a
 forward-hidden one's is a Follow-Edge. When the classifier reads a hidden fold as backward, the
 planner turns the cloth; this says how often that turn would show the corner.
@@ -70,7 +75,7 @@ def hidden_points(job) -> list[dict]:
                 if s in HIDDEN:
                     out.append({"configuration": index, "view": v, "side": side, "state": STATE_NAMES[s],
                                 "corner": int(gt[side]["corner"]), "g": round(float(gt[side]["g"]), 4),
-                                "behind_m": gt[side]["behind_m"]})
+                                "behind_m": gt[side]["behind_m"], "ray_behind_m": gt[side]["ray_behind_m"]})
     finally:
         world.close()
     return out
@@ -103,6 +108,24 @@ def table(points: list[dict], within: float) -> str:
         n = groups[k + ("n",)]
         cell = lambda c: f"{groups[k + (c,)]:d} ({100 * groups[k + (c,)] / n:.0f} %)"
         lines.append(f"{k[0]:16s} {k[1]:24s} {n:6d} {cell('opposite'):>9s} {cell('near_opposite'):>14s} {cell('any'):>9s}")
+    return "\n".join(lines)
+
+
+def layer_table(points: list[dict], tol: float) -> str:
+    """Forward-hidden points by how far behind the corner the rest of the sheet crosses its exact
+    pixel ray (none, within tol of it, farther), by reading."""
+    bins = (("no layer on the ray", lambda d: d is None), (f"<= {1000 * tol:g} mm", lambda d: d is not None and d <= tol),
+            (f"> {1000 * tol:g} mm", lambda d: d is not None and d > tol))
+    fh = [p for p in points if p["state"] == STATE_NAMES[FORWARD_HIDDEN]]
+    lines = [f"{'layer behind on the ray':24s} {'points':>6s}  readings"]
+    for name, test in bins:
+        sel = [p for p in fh if test(p["ray_behind_m"])]
+        reads = Counter(p.get("read", "-") for p in sel)
+        lines.append(f"{name:24s} {len(sel):6d}  " + ", ".join(f"{k} {n}" for k, n in reads.most_common()))
+    gaps = [p["ray_behind_m"] for p in fh if p["ray_behind_m"] is not None]
+    if gaps:
+        lines.append("gap percentiles 0/25/50/75/100 (mm): "
+                     + " ".join(f"{1000 * x:.1f}" for x in np.percentile(gaps, [0, 25, 50, 75, 100])))
     return "\n".join(lines)
 
 
@@ -155,6 +178,10 @@ def main(argv=None):
           + (f"; readings by {a.state_model} (own edges {a.own})" if a.state_model else ""))
     print("the reference corner visible from the opposite view, from a view near it, from any view:")
     print(table(points, a.within))
+    tol = float(cfg["world"]["states"]["visibility_tol"])
+    print(f"forward-hidden points by the nearest layer of the rest of the sheet behind the corner on its pixel ray "
+          f"(ray_behind_m; bins at world.states.visibility_tol, {1000 * tol:g} mm):")
+    print(layer_table(points, tol))
     if a.out:
         write_text_atomic(a.out, "".join(json.dumps(p) + "\n" for p in points))
     return points

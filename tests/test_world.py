@@ -211,7 +211,7 @@ def test_state_rule_on_folds(world, dy, expect):
     assert gt[side]["corner"] == 1
     assert gt[side]["state"] == expect, gt[side]
     if expect == BACKWARD:
-        assert gt[side]["behind_m"] is None       # no layer of the sheet behind the folded-back corner
+        assert gt[side]["behind_m"] is None and gt[side]["ray_behind_m"] is None   # nothing behind the corner
 
 
 def test_state_rule_on_a_curled_forward_fold(world):
@@ -236,6 +236,48 @@ def test_state_rule_on_a_curled_forward_fold(world):
     assert gt[side]["corner"] == 1
     assert gt[side]["state"] == FORWARD_HIDDEN, gt[side]
     assert 0.01 < gt[side]["behind_m"] < 0.025, gt[side]["behind_m"]   # the sheet 1.5 cm behind the tip
+    # On this coarse grid the tip lies over the hole its flap left in the sheet: its exact pixel ray meets
+    # no sheet behind it, and the radius of rule 5 finds the hole's rim.
+    assert gt[side]["ray_behind_m"] is None
+
+
+def test_ray_hits_find_the_triangles_a_pixel_ray_crosses():
+    """Two triangles covering pixel (50, 50) at 1 m and 2 m (the far one tilted: its depth there is
+    the perspective-correct one) and one beside it: the ray meets the first two at their depths."""
+    from clothsim.states import ray_hits
+
+    uv = np.array([[40.0, 40], [60, 40], [50, 60],          # near triangle, z = 1
+                   [40, 40], [60, 40], [50, 60],            # far triangle, z from 1.5 to 3
+                   [70, 70], [80, 70], [75, 80]])           # off the pixel
+    z = np.array([1, 1, 1, 1.5, 1.5, 3.0, 1, 1, 1])
+    faces = np.array([[0, 1, 2], [3, 4, 5], [6, 7, 8]])
+    idx, d = ray_hits(uv, z, faces, (50, 50))
+    assert idx.tolist() == [0, 1]
+    # pixel (50, 50) is halfway up the far triangle in the image: 1/z interpolates to 1/2 (1/1.5 + 1/3)
+    assert d == pytest.approx([1.0, 1 / (0.5 / 1.5 + 0.5 / 3.0)])
+    idx, _ = ray_hits(uv, z, faces, (5, 5))
+    assert len(idx) == 0
+
+
+def test_ray_layer_behind_counts_the_rest_of_the_sheet_on_the_corners_ray():
+    """The nearest triangle of the rest of the sheet (material >= g) crossing the corner's pixel ray
+    more than the gap behind it; its flap (material < g) does not count, nor does a layer within the gap."""
+    from types import SimpleNamespace
+
+    from clothsim.states import ray_layer_behind
+
+    uv = np.array([[50.0, 50],                                  # 0: the corner
+                   [40, 40], [60, 40], [50, 60],                # 1-3: the sheet, 2 cm behind
+                   [40, 40], [60, 40], [50, 60]])               # 4-6: its flap, 1 cm behind
+    z = np.array([1.0, 1.02, 1.02, 1.02, 1.01, 1.01, 1.01])
+    mat = np.zeros((7, 2))
+    mat[1:4, 0], mat[4:7, 0] = 0.4, 0.05
+    faces = np.array([[1, 2, 3], [4, 5, 6]])
+    scene = SimpleNamespace(uv=mat, faces=faces)
+    assert ray_layer_behind(scene, 0, 0.2, uv, z, 0.003) == pytest.approx(0.02)
+    assert ray_layer_behind(scene, 0, 0.2, uv, z, 0.03) is None           # within the gap
+    scene.faces = faces[1:]
+    assert ray_layer_behind(scene, 0, 0.2, uv, z, 0.003) is None          # only the flap behind
 
 
 @pytest.mark.slow
@@ -379,4 +421,9 @@ def test_hidden_turn_counts_what_a_half_turn_shows(tiny_cfg, tmp_path):
         c = ds.configuration(p["configuration"])
         assert p["opposite"] == bool(c["corner_visible"][(p["view"] + 2) % 4, p["corner"]])
         assert (p["behind_m"] is not None) == (p["state"] == "forward_hidden")
+        assert p["ray_behind_m"] is None or p["ray_behind_m"] > 0.003
+    table = ht.layer_table(points, 0.01)
+    fh = sum(p["state"] == "forward_hidden" for p in points)
+    counts = [int(row[24:31]) for row in table.splitlines()[1:4]]
+    assert sum(counts) == fh, table
     assert len((tmp_path / "p.jsonl").read_text().splitlines()) == len(points)

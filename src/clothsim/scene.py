@@ -127,6 +127,8 @@ class ClothScene:
         patch = int(world["robot"]["patch_max"])
         self.eq_ids = [[m.equality(f"g{g}_{k}").id for k in range(patch)] for g in (0, 1)]
         ea, en = m.flex_edgeadr[0], m.flex_edgenum[0]
+        ta, tn = m.flex_elemdataadr[0], m.flex_elemnum[0]
+        self.faces = m.flex_elem[ta:ta + 3 * tn].reshape(tn, 3).copy()   # triangles, flex vertex indices
         self.edge_slice = slice(ea, ea + en)
         mujoco.mj_forward(m, self.data)
         p0 = self.data.flexvert_xpos[adr:adr + num].copy()

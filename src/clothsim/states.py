@@ -11,7 +11,9 @@ The rule (tolerances in world/towel.yaml `states`):
   5. c hidden: when the rest of the sheet (vertices at material distance >= g from c) passes
      BEHIND c, near its line of sight (within 1.5 grid spacings), c is tucked in front of the
      sheet under its own flap: FORWARD_HIDDEN. Otherwise the sheet hides c from in front: BACKWARD.
-     (`behind_m`: how far behind c the nearest such layer lies; scripts/hidden_turn.py reads it.)
+     (`behind_m`: how far behind c the nearest such layer lies. `ray_behind_m`: the same along c's
+     exact pixel ray, the mesh triangles it crosses; not used by the rule. scripts/hidden_turn.py
+     reads both.)
   6. c outside the image, or g > max_fold * diagonal: UNKNOWN.
 """
 from __future__ import annotations
@@ -27,6 +29,32 @@ STATE_NAMES = ("real_corner", "folded_backward", "forward_visible", "forward_hid
 # one vertex of a sheet lying behind it, narrow enough not to reach round c's own flap. Part of the
 # mesh discretisation, not a tolerance of the state definition (those are config).
 LINE_OF_SIGHT_SPACINGS = 1.5
+
+
+def ray_hits(uv: np.ndarray, z: np.ndarray, faces: np.ndarray, pixel) -> tuple[np.ndarray, np.ndarray]:
+    """(face indices, depths) of the triangles whose image covers `pixel`: where the pixel's ray
+    crosses the mesh (1/z interpolated over each projected triangle, as perspective requires)."""
+    A, B, C = (uv[faces[:, k]] for k in range(3))
+    e1, e2, q = B - A, C - A, np.asarray(pixel, float) - A
+    den = e1[:, 0] * e2[:, 1] - e2[:, 0] * e1[:, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        l1 = (q[:, 0] * e2[:, 1] - e2[:, 0] * q[:, 1]) / den
+        l2 = (e1[:, 0] * q[:, 1] - q[:, 0] * e1[:, 1]) / den
+    l0 = 1.0 - l1 - l2
+    ok = np.flatnonzero((np.abs(den) > 1e-12) & (l0 >= 0) & (l1 >= 0) & (l2 >= 0) & (z[faces] > 0).all(1))
+    inv = l0[ok] / z[faces[ok, 0]] + l1[ok] / z[faces[ok, 1]] + l2[ok] / z[faces[ok, 2]]
+    return ok, 1.0 / inv
+
+
+def ray_layer_behind(scene, cv: int, g: float, uv, z, gap: float) -> float | None:
+    """How far behind vertex cv (m) the nearest triangle of the rest of the sheet (face centre at
+    material distance >= g) crosses cv's pixel ray, more than `gap` behind it; None without one.
+    Triangles that contain cv are its own surface and are left out."""
+    faces = scene.faces[~(scene.faces == cv).any(1)]
+    idx, d = ray_hits(uv, z, faces, uv[cv])
+    mat = np.linalg.norm(scene.uv[faces[idx]].mean(1) - scene.uv[cv], axis=1)
+    behind = (mat >= g) & (d > z[cv] + gap)
+    return float((d[behind] - z[cv]).min()) if behind.any() else None
 
 
 def held_corner(scene, held: np.ndarray, tol: float) -> int:
@@ -77,6 +105,7 @@ def lateral_states(scene, held_by_holder: np.ndarray, K, T_wc, depth_true, cfg) 
             behind = near_ray & (z > z[cv] + cfg["layer_gap"])
             rec["state"] = FORWARD_HIDDEN if behind.any() else BACKWARD
             rec["behind_m"] = float((z[behind] - z[cv]).min()) if behind.any() else None   # the nearest such layer
+            rec["ray_behind_m"] = ray_layer_behind(scene, cv, g, uv, z, cfg["layer_gap"])
     out["held_corner"] = hc
     out["corner_pixels"] = uv[scene.corners].tolist()
     out["corner_visible"] = vis[scene.corners].tolist()
