@@ -498,8 +498,11 @@ def test_step_record_keeps_where_each_point_sits_in_the_state_rule():
     gt = {"left": {"state": REAL_CORNER, "corner": 1, "g": 0.01234567, "diag_m": 0.34},
           "right": {"state": 4, "corner": -1, "g": float("nan")}}      # held point not a corner
     rec = step_record(Decision(None, "grasp", "analyse", a, "left"), {"ground_truth": gt})
-    assert rec["ref"] == {"left": {"corner": 1, "g": 0.0123, "diag_m": 0.34},
-                          "right": {"corner": -1, "g": None, "diag_m": None}}
+    assert rec["ref"] == {"left": {"corner": 1, "g": 0.0123, "diag_m": 0.34, "ray_behind_m": None},
+                          "right": {"corner": -1, "g": None, "diag_m": None, "ray_behind_m": None}}
+    hid = dict(gt, left={"state": FORWARD_HIDDEN, "corner": 1, "g": 0.2, "diag_m": 0.3, "ray_behind_m": 0.0078912})
+    assert step_record(Decision(None, "grasp", "analyse", a, "left"), {"ground_truth": hid})["ref"]["left"] == \
+        {"corner": 1, "g": 0.2, "diag_m": 0.3, "ray_behind_m": 0.0079}
     assert rec["judged"] == ["left"] and rec["correct"] is True
     assert "probs" not in rec and "geometric" not in rec       # the geometric pattern: no probabilities
     json.loads(json.dumps(rec, allow_nan=False))

@@ -31,8 +31,10 @@ def step_record(decision, info) -> dict:
         judged = [s for s in ("left", "right") if true[s] != UNKNOWN]
         num = lambda v: None if v is None or not np.isfinite(v) else round(float(v), 4)
         # where each point sits in the state rule: its reference corner, the material distance g to
-        # it, and to the corner diagonal to the held one (m; null where the rule stopped earlier)
-        ref = {s: {"corner": int(gt[s]["corner"]), "g": num(gt[s]["g"]), "diag_m": num(gt[s].get("diag_m"))}
+        # it, and to the corner diagonal to the held one (m; null where the rule stopped earlier);
+        # for a hidden corner, the layer of the sheet behind it on its exact ray (docs/hidden_turn.txt)
+        ref = {s: {"corner": int(gt[s]["corner"]), "g": num(gt[s]["g"]), "diag_m": num(gt[s].get("diag_m")),
+                   "ray_behind_m": num(gt[s].get("ray_behind_m"))}
                for s in ("left", "right")}
         rec.update(pred=pred, true=true, judged=judged, ref=ref,
                    correct=(all(pred[s] == true[s] for s in judged) if judged else None))
