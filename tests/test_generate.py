@@ -110,6 +110,14 @@ def test_other_config_in_same_directory_is_refused(tiny_cfg, tmp_path, caplog):
     old["config"]["world"]["robot"]["slide_step"] = 0.02
     m.write_text(json.dumps(old))
     assert G.complete_dataset(tmp_path / "o", tiny_cfg("data.configurations=1"))
+    # a manifest written before a literal became config (ADDED_LATER) was made with the literal's
+    # value: it matches that value and no other
+    del old["config"]["world"]["initial_position"]["drop_jitter"]
+    del old["config"]["world"]["robot"]["chase"]
+    m.write_text(json.dumps(old))
+    assert G.complete_dataset(tmp_path / "o", tiny_cfg("data.configurations=1"))
+    with pytest.raises(G.ConfigError, match=r"differs in: world\.initial_position\.drop_jitter"):
+        G.complete_dataset(tmp_path / "o", tiny_cfg("data.configurations=1", "world.initial_position.drop_jitter=0.1"))
 
 
 def test_config_differences_name_the_dotted_keys():

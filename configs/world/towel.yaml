@@ -22,6 +22,8 @@ robot:
                          # patch_radius in space, so a grasp on a corner also pinched the layer behind)
   speed: 0.6             # m/s, moves while holding cloth
   free_speed: 1.5        # m/s, moves of an empty gripper
+  chase: {time: 10.0, tol: 0.001}   # s, m: scripted grasps of a vertex chase it as it swings for at
+                         # most this long, until the gripper is this close (datasets' shape changes)
   rotate_speed: 180.0    # deg/s about the vertical axis
   shake: {amplitude: 0.05, frequency: 2.0, cycles: 3}   # m, Hz, periods (vertical)
   slide_step: 0.02       # m: Follow-Edge re-pinches the cloth every this distance (sliding pinch)
@@ -42,6 +44,7 @@ limits:
   max_speed: 30.0        # m/s: any vertex faster than this counts as blown up
 initial_position:
   drop_height: 0.04      # m above the table
+  drop_jitter: 0.05      # m: the sheet's centre lands uniformly within +- this of the table's, in x and y
   bump_amplitude: 0.04   # m: random smooth bumps on the flat sheet before the drop (crumpling)
   bump_waves: 3          # number of random sine waves summed
   bump_wavenumber: [4.0, 14.0]  # rad/m: range of the waves' spatial frequency

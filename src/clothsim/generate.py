@@ -142,6 +142,20 @@ def validate(cfg) -> None:
 
 IDENTITY_KEYS = ("world", "cloth", "camera", "data", "seed")
 EPISODE_ONLY = (("world", "robot", "slide"), ("world", "robot", "slide_step"))   # no frame depends on them
+# Keys that were literals in the code before they became config, with the value the code used: a
+# manifest written before they existed was made with that value, so it still matches.
+ADDED_LATER = {("world", "initial_position", "drop_jitter"): 0.05,
+               ("world", "robot", "chase"): {"time": 10.0, "tol": 0.001}}
+
+
+def _with_added_later(ident: dict) -> dict:
+    for (*path, last), value in ADDED_LATER.items():
+        d = ident
+        for k in path:
+            d = d.get(k) if isinstance(d, dict) else None
+        if isinstance(d, dict):
+            d.setdefault(last, value)
+    return ident
 
 
 def identity(cfg) -> dict:
@@ -177,8 +191,8 @@ def config_differences(old, new, prefix: str = "") -> list[str]:
 
 def _refuse_foreign(out: Path, manifest: dict, ident: dict, strict: bool = True) -> None:
     old = manifest.get("config")
-    diff = config_differences(identity(old) if isinstance(old, dict) and set(IDENTITY_KEYS) <= set(old) else old,
-                              ident)
+    diff = config_differences(_with_added_later(identity(old)) if isinstance(old, dict) and set(IDENTITY_KEYS) <= set(old)
+                              else old, ident)
     if diff:
         shown = ", ".join(diff[:6]) + (f" and {len(diff) - 6} more" if len(diff) > 6 else "")
         msg = f"{out} holds a dataset made with another config (differs in: {shown})"

@@ -183,10 +183,11 @@ class Robot:
         sc = self.scene
         mid = sc.gripper_mocap[arm]
         step = self._speed(arm) * sc.dt
-        for k in range(int(10.0 / sc.dt)):
+        chase = self.cfg["chase"]
+        for k in range(int(chase["time"] / sc.dt)):
             gap = sc.verts[vertex] - sc.data.mocap_pos[mid]
             dist = float(np.linalg.norm(gap))
-            if dist < 1e-3:
+            if dist < chase["tol"]:
                 break
             sc.data.mocap_pos[mid] += gap * min(1.0, step / dist)
             sc.step()

@@ -53,7 +53,7 @@ class World:
         uv = sc.uv - sc.uv.mean(0)
         th = rng.uniform(0, 2 * np.pi)
         R = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
-        xy = uv @ R.T + rng.uniform(-0.05, 0.05, 2)
+        xy = uv @ R.T + rng.uniform(-ip["drop_jitter"], ip["drop_jitter"], 2)
         z = np.zeros(len(uv))
         for _ in range(int(ip["bump_waves"])):
             k = rng.normal(size=2)
