@@ -32,7 +32,7 @@ from attempt_records import episode_setup, seeds
 from clothsim.camera import project
 from clothsim.states import STATE_NAMES
 from clothsim.robot import Robot
-from unfolding.controller import check_observation
+from unfolding.episodes import run_attempt
 
 _AT_PICK: dict = {}
 _pick = Robot._pick_vertices
@@ -91,17 +91,11 @@ def replay(env, ctl, dec, obs, rules) -> dict:
 
 
 def grasp_rows(env, ctl, seed: int, cloth: str, rules=(), follows=None) -> list[dict]:
-    """Grasp rows; with a list `follows`, Follow-Edge rows are appended to it."""
-    oracle = ctl.method == "oracle"
-    obs, info = env.reset(seed=seed)
-    ctl.reset()
+    """Grasp rows of one attempt (run_attempt's loop, observed); with a list `follows`, Follow-Edge
+    rows are appended to it."""
     rows = []
-    while True:
-        check_observation(obs)
-        edges = ctl.edges(obs, **({"labels": info["oracle_labels"]} if oracle else {}))
-        dec = ctl.policy.act(obs, edges)
-        if dec.action is None:
-            break
+
+    def observe(obs, info, dec):
         gt = info["ground_truth"]
         row = None
         if dec.phase == "analyse" and dec.name == "grasp" and dec.analysis is not None and dec.side:
@@ -133,22 +127,25 @@ def grasp_rows(env, ctl, seed: int, cloth: str, rules=(), follows=None) -> list[
         _AT_PICK.clear()
         _SLIDE.clear()
         follow = follows is not None and dec.phase == "analyse" and dec.name == "follow_edge" and dec.side
-        obs, _, term, trunc, info = env.step(dec.action)
-        if follow:
-            follows.append(follow_row(env, dec, gt, info, cloth, seed))
-        if row is not None and "verts" in _AT_PICK:
-            row["moved_m"] = round(float(np.linalg.norm(_AT_PICK["verts"][corners[k]] - cv)), 4)
-        if row is not None:
-            h = info.get("ground_truth", {}).get("outcome", {}).get("held_corners", [-1, -1])[free]
-            row["held_corner"] = h >= 0 if info["ok"] else None
-            row["message"] = info["message"]
-            held = np.asarray(info.get("ground_truth", {}).get("held", [[], []])[free], int)
-            if info["ok"] and len(held):
+
+        def after(info_after):
+            if follow:
+                follows.append(follow_row(env, dec, gt, info_after, cloth, seed))
+            if row is None:
+                return
+            if "verts" in _AT_PICK:
+                row["moved_m"] = round(float(np.linalg.norm(_AT_PICK["verts"][corners[k]] - cv)), 4)
+            h = info_after.get("ground_truth", {}).get("outcome", {}).get("held_corners", [-1, -1])[free]
+            row["held_corner"] = h >= 0 if info_after["ok"] else None
+            row["message"] = info_after["message"]
+            held = np.asarray(info_after.get("ground_truth", {}).get("held", [[], []])[free], int)
+            if info_after["ok"] and len(held):
                 uv = env.world.scene.uv
                 row["patch_mat_m"] = round(float(np.linalg.norm(uv[held] - uv[held[0]], axis=1).max()), 4)
             rows.append(row)
-        if term or trunc:
-            break
+        return after
+
+    run_attempt(env, ctl, seed, observer=observe)
     return rows
 
 

@@ -738,8 +738,24 @@ def test_closed_loop_attempt_is_reproducible_and_resumes_from_its_cache(tmp_path
     assert r["method"] == "oracle" and 1 <= r["actions"] <= 8
     assert r["unfolded"] == (r["adjacent_corners"] and r["coverage"] >= c["world"]["success"]["min_coverage"])
     assert r["classified_steps"] >= 1 and r["steps"][0]["phase"] == "analyse"
-    again = run_attempts(c, [("train", "oracle", 100000, False)], 1, None)[0]
+    # the same seed in this process, observed as the scoring scripts observe it (grasp_miss.py):
+    # the observer sees each decision before its action is sent, and then that action's info
+    from unfolding import episodes
+    from unfolding.episodes import run_attempt
+
+    seen, infos = [], []
+
+    def observer(obs, info, decision):
+        seen.append((decision.name, "ground_truth" in info))
+        return infos.append
+
+    episodes._worker_init(c)
+    again = run_attempt(episodes._env("train"), episodes._controller("oracle"), 100000, observer=observer)
+    episodes._W.clear()
     assert [s["action"] for s in again["steps"]] == [s["action"] for s in r["steps"]]
+    acted = [s for s in again["steps"] if s["action"] != "done"]
+    assert len(seen) == len(infos) == len(acted) and all(gt for _, gt in seen)
+    assert [i["message"] for i in infos] == [s["message"] for s in acted]
     assert again["coverage"] == pytest.approx(r["coverage"]) and again["held_corners"] == r["held_corners"]
     cache.write_text(cache.read_text().replace('"coverage": ', '"coverage": 0.0, "was": '))  # mark it
     r2 = run_attempts(c, [("train", "oracle", 100000, False)], 1, cache)

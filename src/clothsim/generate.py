@@ -148,13 +148,18 @@ ADDED_LATER = {("world", "initial_position", "drop_jitter"): 0.05,
                ("world", "robot", "chase"): {"time": 10.0, "tol": 0.001}}
 
 
+def _parent(d, path) -> dict | None:
+    """The dict that holds the last key of path (a tuple of keys), or None where there is none."""
+    for k in path[:-1]:
+        d = d.get(k) if isinstance(d, dict) else None
+    return d if isinstance(d, dict) else None
+
+
 def _with_added_later(ident: dict) -> dict:
-    for (*path, last), value in ADDED_LATER.items():
-        d = ident
-        for k in path:
-            d = d.get(k) if isinstance(d, dict) else None
-        if isinstance(d, dict):
-            d.setdefault(last, value)
+    for path, value in ADDED_LATER.items():
+        d = _parent(ident, path)
+        if d is not None:
+            d.setdefault(path[-1], value)
     return ident
 
 
@@ -162,12 +167,10 @@ def identity(cfg) -> dict:
     """What makes a dataset: the config groups a manifest records and a rerun must match, less
     the keys only episodes use (EPISODE_ONLY: Follow-Edge's slide, which generation never makes)."""
     out = json.loads(json.dumps({k: cfg[k] for k in IDENTITY_KEYS}))
-    for *path, last in EPISODE_ONLY:
-        d = out
-        for k in path:
-            d = d.get(k) if isinstance(d, dict) else None
-        if isinstance(d, dict):
-            d.pop(last, None)
+    for path in EPISODE_ONLY:
+        d = _parent(out, path)
+        if d is not None:
+            d.pop(path[-1], None)
     return out
 
 

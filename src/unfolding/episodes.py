@@ -88,8 +88,10 @@ def draw(obs, decision, edges, *, gamma: float, threshold: float, size: int = 20
     return img
 
 
-def run_attempt(env, controller, seed: int, record: bool = False) -> dict:
-    """One attempt from TowelEnv.reset(seed): returns steps, outcome and (record=True) frames."""
+def run_attempt(env, controller, seed: int, record: bool = False, observer=None) -> dict:
+    """One attempt from TowelEnv.reset(seed): returns steps, outcome and (record=True) frames.
+    observer(obs, info, decision), when given, is called before each action is sent (scoring
+    scripts read the mesh there); what it returns, when callable, is called with the step's info."""
     from .controller import check_observation
 
     oracle = getattr(controller, "method", "") == "oracle"
@@ -108,7 +110,10 @@ def run_attempt(env, controller, seed: int, record: bool = False) -> dict:
         if decision.action is None:
             done = True
             break
+        after = observer(obs, info, decision) if observer is not None else None
         obs, _, terminated, truncated, info = env.step(decision.action)
+        if callable(after):
+            after(info)
         steps[-1]["ok"], steps[-1]["message"] = info["ok"], info["message"]
         if "ground_truth" in info:  # scoring record only
             o = info["ground_truth"]["outcome"]
