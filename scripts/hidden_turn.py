@@ -7,8 +7,8 @@ planner reads a frame).
 
 It also sorts the forward-hidden points by how far behind the corner the rest of the sheet crosses
 the corner's exact pixel ray (clothsim.states.ray_layer_behind): rule 5 counts any layer more than
-world.states.layer_gap (3 mm) behind, and two layers of cloth in contact lie about two collision
-radii (cloth.radius, 3 mm) apart.
+world.states.layer_gap (3 mm) behind, and two layers of cloth in contact lie about twice the collision
+radius (cloth.radius, 3 mm) apart: 6 mm.
 
 Why: a backward fold's action is a Rotate, which shows the corner from the other face, and a
 forward-hidden one's is a Follow-Edge. When the classifier reads a hidden fold as backward, the
@@ -47,9 +47,11 @@ def generate_config(manifest_config: dict) -> dict:
     from omegaconf import OmegaConf
 
     from clothsim.configs import compose
+    from clothsim.generate import with_added_later
 
-    return OmegaConf.to_container(OmegaConf.merge(compose("generate", []), OmegaConf.create(manifest_config)),
-                                  resolve=True)
+    # keys that became config after the dataset was made take the value the code had then, not today's default
+    return OmegaConf.to_container(OmegaConf.merge(compose("generate", []),
+                                                  OmegaConf.create(with_added_later(manifest_config))), resolve=True)
 
 
 def _one_thread():
@@ -63,9 +65,11 @@ def hidden_points(job) -> list[dict]:
 
     world, _, rng = make_configuration(cfg, seed)
     out = []
+    V = len(angles)
     try:
-        for v, angle in enumerate(angles):
-            gt = world.render(world.view_pose(float(angle)), rng)["gt"]
+        for v in range(V):
+            # the generator's float64 angle (the stored one is float32)
+            gt = world.render(world.view_pose(360.0 * v / V), rng)["gt"]
             for side in SIDES:
                 s = int(gt[side]["state"])
                 if s != stored[side][v]:
@@ -87,7 +91,7 @@ def turn_visibility(angles, corner_visible, view: int, corner: int, within: floa
     angles = np.asarray(angles, float)
     off = np.abs((angles - angles[view] - 180.0 + 180.0) % 360.0 - 180.0)   # circular distance to the opposite
     opp = int(np.argmin(off))
-    if off[opp] > 1e-6:
+    if off[opp] > 1e-3:   # stored angles are float32
         raise ValueError(f"no view opposite view {view} (angle {angles[view]:g}) in the orbit {angles.tolist()}")
     vis = np.asarray(corner_visible, bool)[:, corner]
     return {"opposite": bool(vis[opp]), "near_opposite": bool(vis[off <= within].any()), "any": bool(vis.any())}
@@ -145,7 +149,12 @@ def main(argv=None):
         ap.error(f"--within must be in [0, 180] degrees, got {a.within}")
     ds = Dataset(a.dataset)
     cfg = generate_config(ds.manifest["config"])
-    lo, hi = (int(x) if x else None for x in a.configs.split(":")) if a.configs else (None, None)
+    lo, hi = None, None
+    if a.configs:
+        parts = a.configs.split(":")
+        if len(parts) != 2 or not all(x.strip().lstrip("-").isdigit() or not x.strip() for x in parts):
+            ap.error(f"--configs must be a slice of configuration indices such as 0:6, :12 or 4:, got {a.configs!r}")
+        lo, hi = (int(x) if x.strip() else None for x in parts)
     indices = list(range(len(ds)))[lo:hi]
     confs = {i: ds.configuration(i) for i in indices}
     jobs = [(cfg, i, int(c["meta"]["seed"]), c["angle"].tolist(), {s: c[f"{s}_state"].tolist() for s in SIDES})

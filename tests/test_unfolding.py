@@ -750,8 +750,10 @@ def test_closed_loop_attempt_is_reproducible_and_resumes_from_its_cache(tmp_path
         return infos.append
 
     episodes._worker_init(c)
-    again = run_attempt(episodes._env("train"), episodes._controller("oracle"), 100000, observer=observer)
-    episodes._W.clear()
+    try:
+        again = run_attempt(episodes._env("train"), episodes._controller("oracle"), 100000, observer=observer)
+    finally:
+        episodes._W.clear()
     assert [s["action"] for s in again["steps"]] == [s["action"] for s in r["steps"]]
     acted = [s for s in again["steps"] if s["action"] != "done"]
     assert len(seen) == len(infos) == len(acted) and all(gt for _, gt in seen)

@@ -59,7 +59,8 @@ def test_a_grasp_pinches_one_layer_of_a_folded_sheet(one_layer):
     x = np.where(s <= 0.05, s, 0.10 - s)             # folded back at 5 cm ...
     z = np.where(s <= 0.05, 0.0, 0.01)               # ... 1 cm behind
     scene = SimpleNamespace(verts=np.stack([x, np.zeros(11), z], 1), uv=np.stack([s, np.zeros(11)], 1))
-    rb = Robot(scene, {"grasp_radius": 0.03, "patch_radius": 0.025, "patch_max": 6, "patch_one_layer": one_layer})
+    rb = Robot(scene, {"grasp_radius": 0.03, "patch_radius": 0.025, "patch_max": 6, "patch_one_layer": one_layer,
+                       "chase": {"time": 10.0, "tol": 0.001}})
     got = rb._pick_vertices(np.array([0.0, 0.0, -0.002]))
     assert got[0] == 0                               # the nearest vertex: the strip's end
     far = [int(i) for i in got if s[i] > 0.05]       # vertices of the layer behind
@@ -145,6 +146,17 @@ def test_a_hem_slide_keeps_the_hem_between_the_fingers(world, slide):
     assert d[k] <= d[(k - 1) % len(d)] + 1e-6 and d[k] <= d[(k + 1) % len(d)] + 1e-6
     with pytest.raises(ValueError, match="world.robot.slide must be one of"):
         type(rb)(sc, dict(rb.cfg, slide="glide"))
+
+
+def test_world_config_without_the_chase_or_the_drop_jitter_is_refused(world):
+    w, cfg = world
+    for bad in (None, {"time": 0, "tol": 0.001}, {"time": 10.0}, {"time": 10.0, "tol": "1mm"}):
+        with pytest.raises(ValueError, match="world.robot.chase must be"):
+            type(w.robot)(w.scene, {**w.robot.cfg, "chase": bad})
+    for bad in (-0.01, None):
+        ip = {**cfg["world"]["initial_position"], "drop_jitter": bad}
+        with pytest.raises(ValueError, match="world.initial_position.drop_jitter must be"):
+            World(cloth_params(cfg["cloth"]), {**cfg["world"], "initial_position": ip}, cfg["camera"])
 
 
 # --- the state rule, on hand-made shapes (no physics) ---------------------------------------------
@@ -417,13 +429,22 @@ def test_hidden_turn_counts_what_a_half_turn_shows(tiny_cfg, tmp_path):
     assert hidden, "the seed should give the tiny dataset some hidden corners"
     points = ht.main([str(out), "--workers", "1", "--out", str(tmp_path / "p.jsonl")])
     assert {(p["configuration"], p["view"], p["side"]) for p in points} == hidden and len(points) == len(hidden)
+    gap = tiny_cfg()["world"]["states"]["layer_gap"]
     for p in points:
         c = ds.configuration(p["configuration"])
         assert p["opposite"] == bool(c["corner_visible"][(p["view"] + 2) % 4, p["corner"]])
-        assert (p["behind_m"] is not None) == (p["state"] == "forward_hidden")
-        assert p["ray_behind_m"] is None or p["ray_behind_m"] > 0.003
-    table = ht.layer_table(points, 0.01)
-    fh = sum(p["state"] == "forward_hidden" for p in points)
-    counts = [int(row[24:31]) for row in table.splitlines()[1:4]]
-    assert sum(counts) == fh, table
+        assert p["any"] == bool(c["corner_visible"][:, p["corner"]].any())
+        if p["state"] == "forward_hidden":     # rule 5 saw a layer more than layer_gap behind
+            assert p["behind_m"] > gap
+        assert p["ray_behind_m"] is None or p["ray_behind_m"] > gap
+    # the layer table's bins and readings, on points made up for it
+    made = [{"state": "forward_hidden", "ray_behind_m": d, "read": r}
+            for d, r in ((None, "folded_backward"), (0.006, "folded_backward"), (0.008, "forward_hidden"),
+                         (0.01, "folded_backward"), (0.03, "forward_hidden"), (0.05, "forward_hidden"))]
+    made.append({"state": "folded_backward", "ray_behind_m": None, "read": "folded_backward"})   # not counted
+    rows = ht.layer_table(made, 0.01).splitlines()
+    assert rows[1].startswith("no layer on the ray") and rows[1].endswith(" 1  folded_backward 1"), rows
+    assert rows[2].startswith("<= 10 mm") and rows[2].endswith(" 3  folded_backward 2, forward_hidden 1"), rows
+    assert rows[3].startswith("> 10 mm") and rows[3].endswith(" 2  forward_hidden 2"), rows
+    assert rows[4] == "gap percentiles 0/25/50/75/100 (mm): 6.0 8.0 10.0 30.0 50.0", rows
     assert len((tmp_path / "p.jsonl").read_text().splitlines()) == len(points)

@@ -155,12 +155,16 @@ def _parent(d, path) -> dict | None:
     return d if isinstance(d, dict) else None
 
 
-def _with_added_later(ident: dict) -> dict:
+def with_added_later(config: dict) -> dict:
+    """config (a manifest's, changed in place and returned) with each ADDED_LATER key it lacks set to
+    the value the code used before the key existed."""
+    import copy
+
     for path, value in ADDED_LATER.items():
-        d = _parent(ident, path)
-        if d is not None:
-            d.setdefault(path[-1], value)
-    return ident
+        d = _parent(config, path)
+        if d is not None and path[-1] not in d:
+            d[path[-1]] = copy.deepcopy(value)
+    return config
 
 
 def identity(cfg) -> dict:
@@ -194,7 +198,7 @@ def config_differences(old, new, prefix: str = "") -> list[str]:
 
 def _refuse_foreign(out: Path, manifest: dict, ident: dict, strict: bool = True) -> None:
     old = manifest.get("config")
-    diff = config_differences(_with_added_later(identity(old)) if isinstance(old, dict) and set(IDENTITY_KEYS) <= set(old)
+    diff = config_differences(with_added_later(identity(old)) if isinstance(old, dict) and set(IDENTITY_KEYS) <= set(old)
                               else old, ident)
     if diff:
         shown = ", ".join(diff[:6]) + (f" and {len(diff) - 6} more" if len(diff) > 6 else "")

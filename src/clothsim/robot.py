@@ -42,6 +42,10 @@ class Robot:
         self.held: list[np.ndarray] = [np.zeros(0, int), np.zeros(0, int)]
         if cfg.get("slide", "nearest") not in SLIDES:
             raise ValueError(f"world.robot.slide must be one of {SLIDES}, got {cfg.get('slide')!r}")
+        chase = cfg.get("chase")
+        if not (isinstance(chase, dict) and all(isinstance(chase.get(k), (int, float)) and chase[k] > 0
+                                                for k in ("time", "tol"))):
+            raise ValueError(f"world.robot.chase must be {{time: s > 0, tol: m > 0}}, got {chase!r}")
         # Scripted procedures (the initial position) chain moves and settle once at the end.
         self.settle_after = True
 

@@ -11,8 +11,8 @@ The rule (tolerances in world/towel.yaml `states`):
   5. c hidden: when the rest of the sheet (vertices at material distance >= g from c) passes
      BEHIND c, near its line of sight (within 1.5 grid spacings), c is tucked in front of the
      sheet under its own flap: FORWARD_HIDDEN. Otherwise the sheet hides c from in front: BACKWARD.
-     (`behind_m`: how far behind c the nearest such layer lies. `ray_behind_m`: the same along c's
-     exact pixel ray, the mesh triangles it crosses; not used by the rule. scripts/hidden_turn.py
+     (`behind_m`: how far behind c the nearest such layer lies. `ray_behind_m`: the same in depth, where the
+     sheet's mesh triangles cross c's exact pixel ray; not used by the rule. scripts/hidden_turn.py
      reads both.)
   6. c outside the image, or g > max_fold * diagonal: UNKNOWN.
 """
@@ -47,8 +47,10 @@ def ray_hits(uv: np.ndarray, z: np.ndarray, faces: np.ndarray, pixel) -> tuple[n
 
 
 def ray_layer_behind(scene, cv: int, g: float, uv, z, gap: float) -> float | None:
-    """How far behind vertex cv (m) the nearest triangle of the rest of the sheet (face centre at
-    material distance >= g) crosses cv's pixel ray, more than `gap` behind it; None without one.
+    """How far behind vertex cv (m, in camera depth z: the distance along the ray is this over the
+    cosine of the ray's angle to the optical axis) the nearest triangle of the rest of the sheet
+    (face centre at material distance >= g; rule 5 tests vertices) crosses cv's pixel ray, more
+    than `gap` behind it; None without one.
     Triangles that contain cv are its own surface and are left out."""
     faces = scene.faces[~(scene.faces == cv).any(1)]
     idx, d = ray_hits(uv, z, faces, uv[cv])

@@ -20,6 +20,9 @@ class World:
     """One simulated cell. Build it, `initial_position(rng)`, then observe / act. Close it."""
 
     def __init__(self, cloth: ClothParams, world_cfg, cam_cfg):
+        jitter = world_cfg["initial_position"].get("drop_jitter")
+        if not isinstance(jitter, (int, float)) or jitter < 0:
+            raise ValueError(f"world.initial_position.drop_jitter must be a distance >= 0 (m), got {jitter!r}")
         self.cloth, self.cfg, self.cam_cfg = cloth, world_cfg, cam_cfg
         self.scene = ClothScene(cloth, world_cfg)
         self.robot = Robot(self.scene, world_cfg["robot"])
