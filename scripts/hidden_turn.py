@@ -60,16 +60,16 @@ def _one_thread():
 
 def hidden_points(job) -> list[dict]:
     """Rebuild one configuration; its lateral points whose reference corner is hidden, with that corner."""
-    cfg, index, seed, angles, stored = job
-    from clothsim.generate import make_configuration
+    cfg, index, seed, stored = job
+    from clothsim.generate import make_configuration, view_angle
 
     world, _, rng = make_configuration(cfg, seed)
     out = []
-    V = len(angles)
+    V = int(cfg["data"]["views"])
     try:
         for v in range(V):
-            # the generator's float64 angle (the stored one is float32)
-            gt = world.render(world.view_pose(360.0 * v / V), rng)["gt"]
+            # the generator's own float64 angle (the stored one is float32)
+            gt = world.render(world.view_pose(view_angle(v, V)), rng)["gt"]
             for side in SIDES:
                 s = int(gt[side]["state"])
                 if s != stored[side][v]:
@@ -157,7 +157,7 @@ def main(argv=None):
         lo, hi = (int(x) if x.strip() else None for x in parts)
     indices = list(range(len(ds)))[lo:hi]
     confs = {i: ds.configuration(i) for i in indices}
-    jobs = [(cfg, i, int(c["meta"]["seed"]), c["angle"].tolist(), {s: c[f"{s}_state"].tolist() for s in SIDES})
+    jobs = [(cfg, i, int(c["meta"]["seed"]), {s: c[f"{s}_state"].tolist() for s in SIDES})
             for i, c in confs.items()]
     from tqdm import tqdm
 

@@ -63,13 +63,18 @@ def make_configuration(cfg, seed: int, shape_change: bool = True):
     return world, rec, rng
 
 
+def view_angle(k: int, views: int) -> float:
+    """Azimuth (deg) of view k of a configuration's orbit: `views` views evenly round it."""
+    return 360.0 * k / views
+
+
 def _render_configuration(cfg, index: int, seed: int) -> dict:
     world, rec, rng = make_configuration(cfg, seed)
     try:
         V = int(cfg["data"]["views"])
         frames = []
         for k in range(V):
-            angle = 360.0 * k / V
+            angle = view_angle(k, V)
             f = world.render(world.view_pose(angle), rng)
             f["angle"] = angle
             frames.append(f)
