@@ -21,6 +21,9 @@ test_configurations: null # read only the first n configurations of each test se
 beta: 0.6                  # Eq. 5 (paper: 0.6)
 threshold: 0.5             # a pixel is physical when Y > threshold
 threads: null              # onnxruntime intra-op threads
+# Table 3's intervals over configurations (the unit its errors come in): percentile bootstrap,
+# the same draws for every method; printed beside the Wilson intervals over pixels
+table3_bootstrap: {resamples: 2000, seed: 0, level: 0.95}
 # beta is chosen on the training towel's validation configurations only (as train.py split them)
 validation:
   dataset_dir: data/paper_train_s0

@@ -35,23 +35,11 @@ import numpy as np
 
 import unfolding  # noqa: F401  (import before clothsim)
 from clothsim.dataset import Dataset, write_text_atomic
+from clothsim.generate import manifest_generate_config
 from clothsim.states import BACKWARD, FORWARD_HIDDEN, STATE_NAMES
 
 HIDDEN = (BACKWARD, FORWARD_HIDDEN)
 SIDES = ("left", "right")
-
-
-def generate_config(manifest_config: dict) -> dict:
-    """The generate config a dataset was made with: the defaults under the manifest's groups (the
-    manifest leaves out the keys only episodes use)."""
-    from omegaconf import OmegaConf
-
-    from clothsim.configs import compose
-    from clothsim.generate import with_added_later
-
-    # keys that became config after the dataset was made take the value the code had then, not today's default
-    return OmegaConf.to_container(OmegaConf.merge(compose("generate", []),
-                                                  OmegaConf.create(with_added_later(manifest_config))), resolve=True)
 
 
 def _one_thread():
@@ -148,7 +136,7 @@ def main(argv=None):
     if not 0 <= a.within <= 180:
         ap.error(f"--within must be in [0, 180] degrees, got {a.within}")
     ds = Dataset(a.dataset)
-    cfg = generate_config(ds.manifest["config"])
+    cfg = manifest_generate_config(ds.manifest["config"])
     lo, hi = None, None
     if a.configs:
         parts = a.configs.split(":")

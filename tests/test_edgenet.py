@@ -106,6 +106,46 @@ def test_fusion_is_eq5():
         fuse(pl, pg, 1.5)
 
 
+def test_table3_counts_and_bootstraps_by_configuration():
+    from edgenet.evaluation import configuration_bootstrap, configuration_counts
+
+    P, N = 1, 2
+    # three frames: configurations 7, 7 and 3; "own" right on 2 + 1 + 0 pixels, "local" on all
+    truth = [np.array([P, N, P]), np.array([N, N]), np.array([P, P])]
+    own = [np.array([.9, .1, .2]), np.array([.1, .8]), np.array([.1, .2])]
+    per_frame = [(t, t, {"own": o, "local": (t == P).astype(float), "global": np.full(len(t), .5)})
+                 for t, o in zip(truth, own)]
+    ids, cc = configuration_counts(per_frame, [7, 7, 3], 0.5, beta=0.6)
+    assert ids.tolist() == [3, 7]
+    assert cc["own"][0].tolist() == [0, 3] and cc["own"][1].tolist() == [2, 5]
+    assert cc["local"][0].tolist() == [2, 5]
+    # fused = 0.6 local + 0.4 * 0.5 is right wherever local is
+    assert cc["fused"][0].tolist() == [2, 5]
+    with pytest.raises(ValueError, match="one configuration id per frame"):
+        configuration_counts(per_frame, [7, 3], 0.5)
+
+    # equal accuracy in every configuration: every resample gives it back
+    same = {"a": (np.array([9, 18, 90]), np.array([10, 20, 100]))}
+    lo, hi = configuration_bootstrap(same, 500, 0)["a"]
+    assert lo == pytest.approx(0.9) and hi == pytest.approx(0.9)
+    # one configuration all wrong, one all right (equal pixels): the interval reaches both ends,
+    # the draws are seeded, and a method against itself differs by exactly 0 in every draw
+    split = {"a": (np.array([0, 10]), np.array([10, 10])), "b": (np.array([0, 10]), np.array([10, 10]))}
+    ci = configuration_bootstrap(split, 2000, 1, pairs=(("a", "b"),))
+    assert ci["a"][0] == 0.0 and ci["a"][1] == 1.0
+    assert ci["a-b"] == (0.0, 0.0)
+    assert ci == configuration_bootstrap(split, 2000, 1, pairs=(("a", "b"),))
+    # the paired difference of a method that is better in only one of two configurations
+    better = {"a": (np.array([10, 5]), np.array([10, 10])), "b": (np.array([5, 5]), np.array([10, 10]))}
+    lo, hi = configuration_bootstrap(better, 2000, 0, pairs=(("a", "b"),))["a-b"]
+    assert lo == pytest.approx(0.0) and hi == pytest.approx(0.5)
+    for kw, msg in (({"resamples": 0}, "resamples"), ({"level": 1.0}, "level")):
+        with pytest.raises(ValueError, match=msg):
+            configuration_bootstrap(same, **{"resamples": 10, "seed": 0, **kw})
+    with pytest.raises(ValueError, match="same configurations"):
+        configuration_bootstrap({**same, "b": (np.array([1]), np.array([2]))}, 10, 0)
+
+
 # --- preprocessing and bad input ------------------------------------------------------------------
 
 def _frame():

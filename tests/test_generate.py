@@ -48,6 +48,7 @@ def test_dataset_contents(tiny_cfg, tmp_path):
     assert set(np.unique(c["labels"])) <= {0, 1, 2} and (c["labels"] == 1).any() and (c["labels"] == 2).any()
     np.testing.assert_allclose(c["angle"], [0, 180])
     assert c["meta"]["cloth"]["name"] == "train" and "physics_factors" in c["meta"]
+    assert ds.meta(1) == ds.configuration(1)["meta"] and ds.meta(1)["seed"] != c["meta"]["seed"]
     assert c["intrinsics"].shape == (V, 3, 3) and c["extrinsics"].shape == (V, 4, 4)
     assert c["left_state"].shape == (V,) and c["corner_visible"].shape == (V, 4)
     assert len(c["held0"]) > 0 and len(c["held1"]) == 0

@@ -448,3 +448,43 @@ def test_hidden_turn_counts_what_a_half_turn_shows(tiny_cfg, tmp_path):
     assert rows[3].startswith("> 10 mm") and rows[3].endswith(" 2  forward_hidden 2"), rows
     assert rows[4] == "gap percentiles 0/25/50/75/100 (mm): 6.0 8.0 10.0 30.0 50.0", rows
     assert len((tmp_path / "p.jsonl").read_text().splitlines()) == len(points)
+
+
+def test_hem_distance_rebuilds_and_bins_the_border_distance(tiny_cfg, tmp_path):
+    """scripts/hem_distance.py: rebuilt views give back the stored exact labels (a tampered label is
+    an error), every exact-physical pixel lies within exact_radius of a projected border point, and
+    the bins count each true non-physical pixel once with the model's accuracy."""
+    import importlib.util
+
+    from clothsim.dataset import Dataset
+    from clothsim.generate import generate, manifest_generate_config
+    from clothsim.labels import PHYSICAL
+
+    spec = importlib.util.spec_from_file_location("hem_distance", "scripts/hem_distance.py")
+    hd = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(hd)
+    out = tmp_path / "d"
+    generate(tiny_cfg("data.configurations=1", "seed=3"), out, progress=False)
+    ds = Dataset(out)
+    cfg = manifest_generate_config(ds.manifest["config"])
+    c = ds.configuration(0)
+    dists = hd.border_distance((cfg, 0, int(c["meta"]["seed"]), c["labels_exact"]))
+    radius = cfg["world"]["labels"]["exact_radius"]
+    for v, d in enumerate(dists):
+        truth = c["labels_exact"][v][np.nonzero(c["labels_exact"][v] > 0)]
+        assert len(d) == len(truth) and (truth == PHYSICAL).any()
+        assert (d[truth == PHYSICAL] <= radius + 1e-3).all()
+        assert d[truth != PHYSICAL].max() > radius        # some folds lie away from the border
+    bad = c["labels_exact"].copy()
+    r, col = np.argwhere(bad[0] > 0)[0]
+    bad[0, r, col] = 3 - bad[0, r, col]
+    with pytest.raises(RuntimeError, match="rebuilt exact labels differ"):
+        hd.border_distance((cfg, 0, int(c["meta"]["seed"]), bad))
+    # the bins, on made-up pixels: distances of 4 non-physical pixels (2 misread) and 1 physical
+    dist = np.array([0.5, 2.0, 5.0, 12.0, 30.0])
+    phys = np.array([True, False, False, False, False])
+    right = np.array([True, False, True, False, True])
+    text, rows = hd.bin_table(dist, phys, right, 3.0)
+    assert [r["pixels"] for r in rows] == [1, 1, 0, 1, 1] and [r["right"] for r in rows] == [0, 1, 0, 0, 1]
+    assert [r["share_of_misread"] for r in rows] == [0.5, 0.0, 0.0, 0.5, 0.0]
+    assert text.splitlines()[-1].split()[:2] == ["all", "4"]

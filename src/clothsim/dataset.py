@@ -187,6 +187,11 @@ class Dataset:
     def configuration(self, i: int) -> dict:
         return load_configuration(self.files[i])
 
+    def meta(self, i: int) -> dict:
+        """Configuration i's metadata (seed, shape change, physics factors) without its arrays."""
+        with np.load(self.files[i], allow_pickle=False) as z:
+            return json.loads(z["meta"].tobytes().decode())
+
     def frames(self):
         """Yield (configuration index, view index, dict of that view's arrays)."""
         for i, f in enumerate(self.files):

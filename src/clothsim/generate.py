@@ -172,6 +172,18 @@ def with_added_later(config: dict) -> dict:
     return config
 
 
+def manifest_generate_config(manifest_config: dict) -> dict:
+    """The generate config a dataset was made with, to rebuild its configurations from their seeds:
+    today's defaults under the manifest's groups (a manifest leaves out the keys only episodes use),
+    and for keys that became config after the dataset was made, the value the code had then."""
+    from omegaconf import OmegaConf
+
+    from .configs import compose
+
+    return OmegaConf.to_container(OmegaConf.merge(compose("generate", []),
+                                                  OmegaConf.create(with_added_later(manifest_config))), resolve=True)
+
+
 def identity(cfg) -> dict:
     """What makes a dataset: the config groups a manifest records and a rerun must match, less
     the keys only episodes use (EPISODE_ONLY: Follow-Edge's slide, which generation never makes)."""

@@ -78,6 +78,58 @@ def score_methods(per_frame, threshold: float, beta: float | None = None, truth:
     return {m: summary(c) for m, c in res.items()}
 
 
+def configuration_counts(per_frame, configs, threshold: float, beta: float | None = None,
+                         truth: str = "exact") -> tuple[np.ndarray, dict]:
+    """Edge pixels right and edge pixels in all, per configuration and method: (configuration ids,
+    {method: (right, total)} as arrays in that order). Table 3's errors come in whole outline edges
+    of a configuration, so the configuration, not the pixel, is the unit a resample draws."""
+    configs = np.asarray(configs)
+    if len(configs) != len(per_frame):
+        raise ValueError(f"configs: expected one configuration id per frame ({len(per_frame)}), got {len(configs)}")
+    ids = np.unique(configs)
+    pos = {c: i for i, c in enumerate(ids.tolist())}
+    out: dict = {}
+    for (ex, lab, p), c in zip(per_frame, configs.tolist()):
+        t = ex if truth == "exact" else lab
+        probs = dict(p)
+        if beta is not None and "local" in p and "global" in p:
+            probs["fused"] = fuse(p["local"], p["global"], beta)
+        for m, pm in probs.items():
+            right, total = out.setdefault(m, (np.zeros(len(ids), np.int64), np.zeros(len(ids), np.int64)))
+            right[pos[c]] += int(((pm > threshold) == (t == PHYSICAL)).sum())
+            total[pos[c]] += len(t)
+    return ids, out
+
+
+def configuration_bootstrap(counts: dict, resamples: int, seed: int, level: float = 0.95,
+                            pairs: tuple = ()) -> dict:
+    """Percentile intervals of the pixel-weighted accuracy over configurations drawn with
+    replacement, the same draws for every method (so paired differences are fair).
+    counts: {method: (right, total)} per configuration (configuration_counts); pairs: (a, b)
+    method names whose difference a - b also gets an interval. Returns {name: (lo, hi)}."""
+    if resamples < 1:
+        raise ValueError(f"resamples: expected a positive count, got {resamples}")
+    if not 0 < level < 1:
+        raise ValueError(f"level: expected a confidence level in (0, 1), got {level}")
+    if not counts:
+        return {}
+    n_cfg = {len(v[0]) for v in counts.values()}
+    if len(n_cfg) != 1:
+        raise ValueError(f"counts: every method needs the same configurations, got lengths {sorted(n_cfg)}")
+    n = n_cfg.pop()
+    idx = np.random.default_rng(seed).integers(0, n, size=(int(resamples), n))
+    acc = {}
+    for m, (right, total) in counts.items():
+        tot = total[idx].sum(1)
+        acc[m] = np.where(tot > 0, right[idx].sum(1) / np.maximum(tot, 1), np.nan)
+    q = (100 * (1 - level) / 2, 100 * (1 + level) / 2)
+    out = {m: tuple(float(v) for v in np.nanpercentile(a, q)) for m, a in acc.items()}
+    for a, b in pairs:
+        if a in acc and b in acc:
+            out[f"{a}-{b}"] = tuple(float(v) for v in np.nanpercentile(acc[a] - acc[b], q))
+    return out
+
+
 def beta_curve(per_frame, betas, threshold: float, truth: str = "labels") -> np.ndarray:
     acc = []
     for b in betas:
@@ -176,6 +228,8 @@ def run_perception(cfg, extra: dict | None = None) -> dict:
     import logging
     from pathlib import Path
 
+    from clothsim.dataset import Dataset
+
     from .frames import load_frames
     from .viz import edge_panel, save_png
 
@@ -210,7 +264,8 @@ def run_perception(cfg, extra: dict | None = None) -> dict:
                  dict(zip(betas, np.round(curve, 4).tolist())), beta_val)
         _plot_beta(out / "accuracy_vs_beta.png", betas, curve, cfg.beta, beta_val)
 
-    results, rows = {}, []
+    results, rows, per_cfg = {}, [], []
+    boot = cfg.table3_bootstrap
     for key in cfg.cloths:
         root = ensure_test_dataset(cfg, key)
         seeds = dataset_seeds(root)
@@ -224,6 +279,18 @@ def run_perception(cfg, extra: dict | None = None) -> dict:
             res["fused_beta_val"] = score_methods(pf, cfg.threshold, beta=beta_val)["fused"]
         res["_frames"] = len(fr)
         res["_painted_labels"] = score_methods(pf, cfg.threshold, beta=cfg.beta, truth="labels")
+        ids, cc = configuration_counts(pf, fr.config, cfg.threshold, beta=cfg.beta)
+        res["_configurations"] = len(ids)
+        res["_config_intervals"] = configuration_bootstrap(
+            cc, int(boot.resamples), int(boot.seed), float(boot.level),
+            pairs=tuple(("own", m) for m in ("fused", "local", *(extra or {})) if m != "own"))
+        ds = Dataset(root)
+        meta = {int(c): ds.meta(int(c)) for c in ids}
+        for m, (right, total) in cc.items():
+            per_cfg.extend({"cloth": key, "configuration": int(c), "seed": int(meta[int(c)]["seed"]),
+                            "shape_change": meta[int(c)].get("shape_change"), "method": m, "pixels": int(t),
+                            "accuracy": float(r / t) if t else float("nan")}
+                           for c, r, t in zip(ids, right, total))
         results[key] = res
         for k in range(min(2, len(fr))):
             x = fr.x[k].astype(np.float32)
@@ -245,7 +312,9 @@ def run_perception(cfg, extra: dict | None = None) -> dict:
         for n in names:
             if n in res:
                 s = res[n]
-                rows.append({"cloth": key, "method": n, "frames": res["_frames"], **s})
+                lo, hi = res["_config_intervals"].get(n, (float("nan"), float("nan")))
+                rows.append({"cloth": key, "method": n, "frames": res["_frames"], **s,
+                             "configurations": res["_configurations"], "config_ci_lo": lo, "config_ci_hi": hi})
     lines.append("")
     lines.append("95 % Wilson intervals over edge pixels (pixels of one frame are not independent, so "
                  "these understate the frame-to-frame spread):")
@@ -257,6 +326,14 @@ def run_perception(cfg, extra: dict | None = None) -> dict:
                 _, lo, hi = wilson(k, int(res[n]["pixels"]))
                 iv.append(f"{n} [{100 * lo:.1f}, {100 * hi:.1f}]")
         lines.append(f"  {key}: " + ", ".join(iv))
+    lines.append("")
+    lines.append(f"{100 * float(boot.level):g} % intervals from a bootstrap over configurations ({int(boot.resamples)} "
+                 f"resamples, seed {int(boot.seed)}; the same draws for every method, so the differences are paired):")
+    for key, res in results.items():
+        ci = res["_config_intervals"]
+        iv = [f"{n} [{100 * ci[n][0]:.1f}, {100 * ci[n][1]:.1f}]" for n in names if n in ci]
+        iv += [f"{n} [{100 * lo:+.1f}, {100 * hi:+.1f}]" for n, (lo, hi) in ci.items() if "-" in n]
+        lines.append(f"  {key} ({res['_configurations']} configurations): " + ", ".join(iv))
     lines.append("")
     lines.append("per class (P / R / F1, %):")
     for r in rows:
@@ -274,6 +351,11 @@ def run_perception(cfg, extra: dict | None = None) -> dict:
     w.writeheader()
     w.writerows(rows)
     write_text_atomic(out / "table3.csv", buf.getvalue())
+    buf = io.StringIO(newline="")
+    w = csv.DictWriter(buf, fieldnames=list(per_cfg[0]))
+    w.writeheader()
+    w.writerows(per_cfg)
+    write_text_atomic(out / "table3_configurations.csv", buf.getvalue())
     summary_json = {"beta": cfg.beta, "beta_val": beta_val, "betas": betas,
                     "val_accuracy_vs_beta": None if curve is None else curve.tolist(), "results": results,
                     "models": {k: str(p) for k, p in paths.items()}}
