@@ -31,8 +31,8 @@ BINS_PX = (3, 6, 10, 20)   # upper bin edges (px) after the first; the first is 
 
 
 def border_distance(job) -> list[np.ndarray]:
-    """Rebuild one configuration; per view, the distance (px) from each V_d pixel (np.nonzero
-    order) to the nearest projected border point, visible or not."""
+    """Rebuild one configuration; per view, the image of each pixel's distance (px) to the nearest
+    projected border point, visible or not."""
     import cv2
 
     from clothsim.camera import project
@@ -57,9 +57,7 @@ def border_distance(job) -> list[np.ndarray]:
             ok = (z > 0) & (ui >= 0) & (ui < w) & (vi >= 0) & (vi < h)
             free = np.ones((h, w), np.uint8)
             free[vi[ok], ui[ok]] = 0
-            dist = cv2.distanceTransform(free, cv2.DIST_L2, 5)
-            r, c = np.nonzero(f["vd"])
-            out.append(dist[r, c].astype(np.float32))
+            out.append(cv2.distanceTransform(free, cv2.DIST_L2, 5).astype(np.float32))
     finally:
         world.close()
     return out
@@ -130,9 +128,9 @@ def main(argv=None):
             vd, p = pipe.probabilities(c["depth_mm"][v].astype(np.float32) / 1000.0, float(c["z_ee"][v]), ["own"])
             r, cc = np.nonzero(vd)
             truth = c["labels_exact"][v][r, cc]
-            if len(truth) != len(dv[v]) or (truth == 0).any():
+            if (truth == 0).any():    # (the stored V_d came from unquantised depth: a few pixels fewer is fine)
                 raise RuntimeError("V_d recomputed at inference differs from the dataset's")
-            D.append(dv[v])
+            D.append(dv[v][r, cc])
             T.append(truth == PHYSICAL)
             R.append((p["own"] > a.threshold) == (truth == PHYSICAL))
     D, T, R = np.concatenate(D), np.concatenate(T), np.concatenate(R)

@@ -470,11 +470,17 @@ def test_hem_distance_rebuilds_and_bins_the_border_distance(tiny_cfg, tmp_path):
     c = ds.configuration(0)
     dists = hd.border_distance((cfg, 0, int(c["meta"]["seed"]), c["labels_exact"]))
     radius = cfg["world"]["labels"]["exact_radius"]
-    for v, d in enumerate(dists):
-        truth = c["labels_exact"][v][np.nonzero(c["labels_exact"][v] > 0)]
-        assert len(d) == len(truth) and (truth == PHYSICAL).any()
+    for v, img in enumerate(dists):
+        assert img.shape == c["labels_exact"][v].shape
+        on = np.nonzero(c["labels_exact"][v] > 0)
+        truth, d = c["labels_exact"][v][on], img[on]
+        assert (truth == PHYSICAL).any()
         assert (d[truth == PHYSICAL] <= radius + 1e-3).all()
         assert d[truth != PHYSICAL].max() > radius        # some folds lie away from the border
+    # the script end to end, the released own model reading the stored (mm-quantised) frames
+    hd.main([str(out), "--own", "models/own.onnx", "--workers", "1", "--out", str(tmp_path / "t.txt")])
+    lines = (tmp_path / "t.txt").read_text().splitlines()
+    assert lines[0].startswith(f"{out}: 1 configurations") and lines[-1].startswith("all")
     bad = c["labels_exact"].copy()
     r, col = np.argwhere(bad[0] > 0)[0]
     bad[0, r, col] = 3 - bad[0, r, col]
