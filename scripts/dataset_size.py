@@ -19,11 +19,16 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--model", default="edge_unet")
     ap.add_argument("--sizes", type=int, nargs="+", default=[2, 4, 8, 16, 32])
-    ap.add_argument("--minutes", type=float, default=4.0)
+    ap.add_argument("--minutes", type=float, default=4.0, help="wall-clock budget per size")
+    ap.add_argument("--epochs", type=int, default=None,
+                    help="an epoch budget per size instead of --minutes (the same steps at every size, "
+                         "whatever else shares the CPU)")
     ap.add_argument("--out", default=str(ROOT / "outputs/dataset_size"))
     ap.add_argument("--png", default=str(ROOT / "docs/accuracy_vs_dataset_size.png"))
     ap.add_argument("--extra", nargs="*", default=[])
     a = ap.parse_args()
+    if a.epochs is not None and a.epochs < 1:
+        ap.error(f"--epochs must be >= 1, got {a.epochs}")
     from plot_training import epochs
 
     from clothsim.dataset import write_json_atomic
@@ -41,7 +46,8 @@ def main():
             continue
         run = out / a.model / f"n{n:03d}"
         cmd = [sys.executable, str(ROOT / "train.py"), f"model={a.model}", f"datamodule.train_configurations={n}",
-               "trainer.max_epochs=1000", f"trainer.max_time=00:00:{mm:02d}:{ss:02d}", "export_onnx=false",
+               *(["trainer.max_epochs=1000", f"trainer.max_time=00:00:{mm:02d}:{ss:02d}"] if a.epochs is None
+                 else [f"trainer.max_epochs={a.epochs}", "trainer.max_time=null"]), "export_onnx=false",
                "callbacks.progress.refresh_rate=0", f"hydra.run.dir={run}", *a.extra]
         print(" ".join(cmd), flush=True)
         subprocess.run(cmd, check=True, cwd=ROOT)
@@ -70,7 +76,8 @@ def main():
         ax.set_xlabel("training frames")
         ax.set_title(f"{a.model}: {t}", fontsize=9)
         ax.grid(alpha=0.3)
-    fig.suptitle(f"same validation configurations, {a.minutes:g} min CPU budget per size", fontsize=8)
+    budget = f"{a.minutes:g} min CPU budget" if a.epochs is None else f"{a.epochs} epochs"
+    fig.suptitle(f"same validation configurations, {budget} per size", fontsize=8)
     fig.tight_layout()
     Path(a.png).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(a.png)
