@@ -36,30 +36,24 @@ def border_distance(job) -> list[np.ndarray]:
     import cv2
 
     from clothsim.camera import project
-    from clothsim.generate import make_configuration, view_angle
+    from clothsim.generate import rebuilt_views
     from clothsim.labels import border_points
 
     cfg, index, seed, stored_exact = job
-    world, _, rng = make_configuration(cfg, seed)
     out = []
-    V = int(cfg["data"]["views"])
-    try:
-        for v in range(V):
-            f = world.render(world.view_pose(view_angle(v, V)), rng)
-            if not np.array_equal(f["labels_exact"], stored_exact[v]):
-                raise RuntimeError(f"configuration {index} view {v}: the rebuilt exact labels differ from the stored "
-                                   "ones; the dataset was made by other code")
-            sc = world.scene
-            pts = border_points(sc.verts, sc.border, cfg["world"]["labels"]["exact_sample"])
-            uv, z = project(pts, f["intrinsics"].astype(np.float64), f["extrinsics"].astype(np.float64))
-            h, w = f["vd"].shape
-            ui, vi = np.rint(uv[:, 0]).astype(int), np.rint(uv[:, 1]).astype(int)
-            ok = (z > 0) & (ui >= 0) & (ui < w) & (vi >= 0) & (vi < h)
-            free = np.ones((h, w), np.uint8)
-            free[vi[ok], ui[ok]] = 0
-            out.append(cv2.distanceTransform(free, cv2.DIST_L2, 5).astype(np.float32))
-    finally:
-        world.close()
+    for v, world, f in rebuilt_views(cfg, seed):
+        if not np.array_equal(f["labels_exact"], stored_exact[v]):
+            raise RuntimeError(f"configuration {index} view {v}: the rebuilt exact labels differ from the stored "
+                               "ones; the dataset was made by other code")
+        sc = world.scene
+        pts = border_points(sc.verts, sc.border, cfg["world"]["labels"]["exact_sample"])
+        uv, z = project(pts, f["intrinsics"].astype(np.float64), f["extrinsics"].astype(np.float64))
+        h, w = f["vd"].shape
+        ui, vi = np.rint(uv[:, 0]).astype(int), np.rint(uv[:, 1]).astype(int)
+        ok = (z > 0) & (ui >= 0) & (ui < w) & (vi >= 0) & (vi < h)
+        free = np.ones((h, w), np.uint8)
+        free[vi[ok], ui[ok]] = 0
+        out.append(cv2.distanceTransform(free, cv2.DIST_L2, 5).astype(np.float32))
     return out
 
 

@@ -49,27 +49,21 @@ def _one_thread():
 def hidden_points(job) -> list[dict]:
     """Rebuild one configuration; its lateral points whose reference corner is hidden, with that corner."""
     cfg, index, seed, stored = job
-    from clothsim.generate import make_configuration, view_angle
+    from clothsim.generate import rebuilt_views
 
-    world, _, rng = make_configuration(cfg, seed)
     out = []
-    V = int(cfg["data"]["views"])
-    try:
-        for v in range(V):
-            # the generator's own float64 angle (the stored one is float32)
-            gt = world.render(world.view_pose(view_angle(v, V)), rng)["gt"]
-            for side in SIDES:
-                s = int(gt[side]["state"])
-                if s != stored[side][v]:
-                    raise RuntimeError(f"configuration {index} view {v} {side}: the rebuilt state {STATE_NAMES[s]} "
-                                       f"differs from the stored {STATE_NAMES[stored[side][v]]}; the dataset was "
-                                       f"made by other code")
-                if s in HIDDEN:
-                    out.append({"configuration": index, "view": v, "side": side, "state": STATE_NAMES[s],
-                                "corner": int(gt[side]["corner"]), "g": round(float(gt[side]["g"]), 4),
-                                "behind_m": gt[side]["behind_m"], "ray_behind_m": gt[side]["ray_behind_m"]})
-    finally:
-        world.close()
+    for v, _, frame in rebuilt_views(cfg, seed):   # at the generator's own float64 angles (the stored are float32)
+        gt = frame["gt"]
+        for side in SIDES:
+            s = int(gt[side]["state"])
+            if s != stored[side][v]:
+                raise RuntimeError(f"configuration {index} view {v} {side}: the rebuilt state {STATE_NAMES[s]} "
+                                   f"differs from the stored {STATE_NAMES[stored[side][v]]}; the dataset was "
+                                   f"made by other code")
+            if s in HIDDEN:
+                out.append({"configuration": index, "view": v, "side": side, "state": STATE_NAMES[s],
+                            "corner": int(gt[side]["corner"]), "g": round(float(gt[side]["g"]), 4),
+                            "behind_m": gt[side]["behind_m"], "ray_behind_m": gt[side]["ray_behind_m"]})
     return out
 
 

@@ -68,6 +68,19 @@ def view_angle(k: int, views: int) -> float:
     return 360.0 * k / views
 
 
+def rebuilt_views(cfg, seed: int):
+    """Rebuild a configuration from its seed and yield (view index, world, frame) for each of its
+    data.views views, rendered as generation rendered them (the same float64 angles, the same
+    noise draws), for diagnostics that need the mesh a dataset does not store."""
+    world, _, rng = make_configuration(cfg, seed)
+    V = int(cfg["data"]["views"])
+    try:
+        for v in range(V):
+            yield v, world, world.render(world.view_pose(view_angle(v, V)), rng)
+    finally:
+        world.close()
+
+
 def _render_configuration(cfg, index: int, seed: int) -> dict:
     world, rec, rng = make_configuration(cfg, seed)
     try:
