@@ -6,7 +6,7 @@ export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= osmesa
 STAMP := $(VENV)/.installed
 
-.PHONY: paper-data models reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own train-scale train-scale-local train-scale-own train-scale-global train-scale-own-seed1 export-own-pair export-own-flip evaluate bench-perception plots dataset-size table3 bench-forests train-forest-edges train-hough-corner state-data train-corner-state train-corner-state-ensemble train-corner-locator grasp-aim lateral-accuracy state-heldout state-unseen
+.PHONY: paper-data models reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own train-scale train-scale-local train-scale-own train-scale-global train-scale-own-seed1 export-own-pair export-own-flip evaluate evaluate-30 bench-perception plots dataset-size table3 bench-forests train-forest-edges train-hough-corner state-data train-corner-state train-corner-state-ensemble train-corner-locator grasp-aim lateral-accuracy state-heldout state-unseen
 
 # The install (torch with its CUDA libraries, MuJoCo, OpenCV) takes about 6.5 GB in $(VENV); less free
 # space than INSTALL_MIN_GB stops with a message instead of pip's "No space left on device" halfway.
@@ -169,6 +169,11 @@ train-scale: train-scale-local train-scale-own train-scale-own-seed1 train-scale
 EVAL_MODELS ?= models.local=outputs/runs/local_patch_scale/model.onnx models.own=outputs/runs/edge_unet_pair/model.onnx
 evaluate: $(STAMP)
 	$(PY) evaluate.py $(EVAL_MODELS) stages=[table3]
+
+# the same on 30 configurations per cloth (test_seed's list extended: its first 6 are evaluate's;
+# generated once, about 26 min on 2 workers), for intervals over configurations that say something
+evaluate-30: $(STAMP)
+	$(PY) evaluate.py $(EVAL_MODELS) stages=[table3] data.configurations=30 "test_dir='data/test30_{cloth}_s1000'" out=outputs/evaluate_30
 
 # The closed-loop protocol (issue 4): seed 003's 20 attempts per cloth with the own model and with
 # the oracle, then 100 more per unseen cloth for tighter intervals; reproduce-fused adds the
