@@ -21,8 +21,8 @@ def main():
     ap.add_argument("--sizes", type=int, nargs="+", default=[2, 4, 8, 16, 32])
     ap.add_argument("--minutes", type=float, default=4.0, help="wall-clock budget per size")
     ap.add_argument("--epochs", type=int, default=None,
-                    help="an epoch budget per size instead of --minutes (the same steps at every size, "
-                         "whatever else shares the CPU)")
+                    help="an epoch budget per size instead of --minutes (the same passes over each size's "
+                         "data, whatever else shares the CPU)")
     ap.add_argument("--out", default=str(ROOT / "outputs/dataset_size"))
     ap.add_argument("--png", default=str(ROOT / "docs/accuracy_vs_dataset_size.png"))
     ap.add_argument("--extra", nargs="*", default=[])
@@ -38,6 +38,13 @@ def main():
     res_file = out / f"{a.model}.json"
     if res_file.exists():
         results = json.loads(res_file.read_text())
+    budget = f"{a.minutes:g} min" if a.epochs is None else f"{a.epochs} epochs"
+    # results from before the budget was recorded were all wall-clock budgets
+    other = sorted(b for b in {r.get("budget", "minutes (unrecorded)") for r in results} - {budget}
+                   if not (b == "minutes (unrecorded)" and a.epochs is None))
+    if other:
+        ap.error(f"{res_file} holds sizes trained with another budget ({', '.join(other)}), not {budget}: "
+                 "give another --out")
     done = {r["configurations"] for r in results}
     mm = int(a.minutes)
     ss = int(round((a.minutes - mm) * 60))
@@ -52,7 +59,7 @@ def main():
         print(" ".join(cmd), flush=True)
         subprocess.run(cmd, check=True, cwd=ROOT)
         m = epochs(run)
-        results.append({"configurations": n, "frames": None, "epochs": int(m["val/acc"][0][-1]) + 1,
+        results.append({"configurations": n, "frames": None, "budget": budget, "epochs": int(m["val/acc"][0][-1]) + 1,
                         "best_val_acc": float(m["val/acc"][1].max()), "best_val_loss": float(m["val/loss"][1].min()),
                         "run": str(run)})
         out.mkdir(parents=True, exist_ok=True)
@@ -76,7 +83,6 @@ def main():
         ax.set_xlabel("training frames")
         ax.set_title(f"{a.model}: {t}", fontsize=9)
         ax.grid(alpha=0.3)
-    budget = f"{a.minutes:g} min CPU budget" if a.epochs is None else f"{a.epochs} epochs"
     fig.suptitle(f"same validation configurations, {budget} per size", fontsize=8)
     fig.tight_layout()
     Path(a.png).parent.mkdir(parents=True, exist_ok=True)

@@ -32,12 +32,13 @@ BINS_PX = (3, 6, 10, 20)   # upper bin edges (px) after the first; the first is 
 
 def border_distance(job) -> list[np.ndarray]:
     """Rebuild one configuration; per view, the image of each pixel's distance (px) to the nearest
-    projected border point, visible or not."""
+    projected border point, visible or not; 0 within exact_radius as the labels measure it (their
+    disk), so that the first bin holds exactly the pixels the labelling calls near the border."""
     import cv2
 
     from clothsim.camera import project
     from clothsim.generate import rebuilt_views
-    from clothsim.labels import border_points
+    from clothsim.labels import border_points, near
 
     cfg, index, seed, stored_exact = job
     out = []
@@ -47,13 +48,15 @@ def border_distance(job) -> list[np.ndarray]:
                                "ones; the dataset was made by other code")
         sc = world.scene
         pts = border_points(sc.verts, sc.border, cfg["world"]["labels"]["exact_sample"])
-        uv, z = project(pts, f["intrinsics"].astype(np.float64), f["extrinsics"].astype(np.float64))
+        uv, z = project(pts, world.camera.K, f["pose"])     # float64, as the labels were made
         h, w = f["vd"].shape
         ui, vi = np.rint(uv[:, 0]).astype(int), np.rint(uv[:, 1]).astype(int)
         ok = (z > 0) & (ui >= 0) & (ui < w) & (vi >= 0) & (vi < h)
         free = np.ones((h, w), np.uint8)
         free[vi[ok], ui[ok]] = 0
-        out.append(cv2.distanceTransform(free, cv2.DIST_L2, 5).astype(np.float32))
+        dist = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE).astype(np.float32)
+        dist[near(free == 0, int(cfg["world"]["labels"]["exact_radius"]))] = 0.0
+        out.append(dist)
     return out
 
 
@@ -106,6 +109,8 @@ def main(argv=None):
     ds = Dataset(a.dataset)
     cfg = manifest_generate_config(ds.manifest["config"])
     n = len(ds) if a.configurations is None else min(len(ds), a.configurations)
+    if n == 0:
+        sys.exit(f"{a.dataset} holds no configuration files")
     confs = [ds.configuration(i) for i in range(n)]
     jobs = [(cfg, i, int(c["meta"]["seed"]), c["labels_exact"]) for i, c in enumerate(confs)]
     pool = get_context("spawn").Pool(a.workers, initializer=_one_thread) if a.workers > 1 and n > 1 else None

@@ -115,6 +115,7 @@ def test_table3_counts_and_bootstraps_by_configuration():
     own = [np.array([.9, .1, .2]), np.array([.1, .8]), np.array([.1, .2])]
     per_frame = [(t, t, {"own": o, "local": (t == P).astype(float), "global": np.full(len(t), .5)})
                  for t, o in zip(truth, own)]
+    assert "fused" not in configuration_counts(per_frame, [7, 7, 3], 0.5)[1]
     ids, cc = configuration_counts(per_frame, [7, 7, 3], 0.5, beta=0.6)
     assert ids.tolist() == [3, 7]
     assert cc["own"][0].tolist() == [0, 3] and cc["own"][1].tolist() == [2, 5]
@@ -126,18 +127,22 @@ def test_table3_counts_and_bootstraps_by_configuration():
 
     # equal accuracy in every configuration: every resample gives it back
     same = {"a": (np.array([9, 18, 90]), np.array([10, 20, 100]))}
-    lo, hi = configuration_bootstrap(same, 500, 0)["a"]
+    lo, hi = configuration_bootstrap(same, 500, 0)[0]["a"]
     assert lo == pytest.approx(0.9) and hi == pytest.approx(0.9)
     # one configuration all wrong, one all right (equal pixels): the interval reaches both ends,
     # the draws are seeded, and a method against itself differs by exactly 0 in every draw
     split = {"a": (np.array([0, 10]), np.array([10, 10])), "b": (np.array([0, 10]), np.array([10, 10]))}
-    ci = configuration_bootstrap(split, 2000, 1, pairs=(("a", "b"),))
+    ci, diff = configuration_bootstrap(split, 2000, 1, pairs=(("a", "b"),))
     assert ci["a"][0] == 0.0 and ci["a"][1] == 1.0
-    assert ci["a-b"] == (0.0, 0.0)
-    assert ci == configuration_bootstrap(split, 2000, 1, pairs=(("a", "b"),))
+    assert diff == {("a", "b"): (0.0, 0.0)}
+    assert (ci, diff) == configuration_bootstrap(split, 2000, 1, pairs=(("a", "b"),))
+    # pixel-weighted (a ratio of sums): 0/10 and 90/90 give 0.9 whenever both are drawn (half the
+    # draws), not the 0.5 a mean of per-configuration rates would give
+    lo, hi = configuration_bootstrap({"a": (np.array([0, 90]), np.array([10, 90]))}, 4000, 0, level=0.4)[0]["a"]
+    assert lo == pytest.approx(0.9) and hi == pytest.approx(0.9)
     # the paired difference of a method that is better in only one of two configurations
     better = {"a": (np.array([10, 5]), np.array([10, 10])), "b": (np.array([5, 5]), np.array([10, 10]))}
-    lo, hi = configuration_bootstrap(better, 2000, 0, pairs=(("a", "b"),))["a-b"]
+    lo, hi = configuration_bootstrap(better, 2000, 0, pairs=(("a", "b"),))[1][("a", "b")]
     assert lo == pytest.approx(0.0) and hi == pytest.approx(0.5)
     for kw, msg in (({"resamples": 0}, "resamples"), ({"level": 1.0}, "level")):
         with pytest.raises(ValueError, match=msg):

@@ -475,7 +475,7 @@ def test_hem_distance_rebuilds_and_bins_the_border_distance(tiny_cfg, tmp_path):
         on = np.nonzero(c["labels_exact"][v] > 0)
         truth, d = c["labels_exact"][v][on], img[on]
         assert (truth == PHYSICAL).any()
-        assert (d[truth == PHYSICAL] <= radius + 1e-3).all()
+        assert (d[truth == PHYSICAL] == 0).all()           # within the labels' disk of a (visible) border point
         assert d[truth != PHYSICAL].max() > radius        # some folds lie away from the border
     # the script end to end, the released own model reading the stored (mm-quantised) frames
     hd.main([str(out), "--own", "models/own.onnx", "--workers", "1", "--out", str(tmp_path / "t.txt")])

@@ -71,12 +71,17 @@ def view_angle(k: int, views: int) -> float:
 def rebuilt_views(cfg, seed: int):
     """Rebuild a configuration from its seed and yield (view index, world, frame) for each of its
     data.views views, rendered as generation rendered them (the same float64 angles, the same
-    noise draws), for diagnostics that need the mesh a dataset does not store."""
+    noise draws), for diagnostics that need the mesh a dataset does not store. frame["pose"] is
+    the float64 camera pose (the stored extrinsics are float32). Iterate it in a for loop: the
+    world is closed when the loop ends or leaves by an exception."""
     world, _, rng = make_configuration(cfg, seed)
     V = int(cfg["data"]["views"])
     try:
         for v in range(V):
-            yield v, world, world.render(world.view_pose(view_angle(v, V)), rng)
+            pose = world.view_pose(view_angle(v, V))
+            frame = world.render(pose, rng)
+            frame["pose"] = pose
+            yield v, world, frame
     finally:
         world.close()
 

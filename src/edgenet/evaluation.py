@@ -102,17 +102,19 @@ def configuration_counts(per_frame, configs, threshold: float, beta: float | Non
 
 
 def configuration_bootstrap(counts: dict, resamples: int, seed: int, level: float = 0.95,
-                            pairs: tuple = ()) -> dict:
-    """Percentile intervals of the pixel-weighted accuracy over configurations drawn with
-    replacement, the same draws for every method (so paired differences are fair).
+                            pairs: tuple = ()) -> tuple[dict, dict]:
+    """Percentile intervals of the pixel-weighted accuracy (a ratio of sums, as score_methods)
+    over configurations drawn with replacement, the same draws for every method (so paired
+    differences are fair). With few configurations a percentile interval is narrower than its level.
     counts: {method: (right, total)} per configuration (configuration_counts); pairs: (a, b)
-    method names whose difference a - b also gets an interval. Returns {name: (lo, hi)}."""
+    method names whose difference a - b also gets an interval.
+    Returns ({method: (lo, hi)}, {(a, b): (lo, hi)})."""
     if resamples < 1:
         raise ValueError(f"resamples: expected a positive count, got {resamples}")
     if not 0 < level < 1:
         raise ValueError(f"level: expected a confidence level in (0, 1), got {level}")
     if not counts:
-        return {}
+        return {}, {}
     n_cfg = {len(v[0]) for v in counts.values()}
     if len(n_cfg) != 1:
         raise ValueError(f"counts: every method needs the same configurations, got lengths {sorted(n_cfg)}")
@@ -124,10 +126,9 @@ def configuration_bootstrap(counts: dict, resamples: int, seed: int, level: floa
         acc[m] = np.where(tot > 0, right[idx].sum(1) / np.maximum(tot, 1), np.nan)
     q = (100 * (1 - level) / 2, 100 * (1 + level) / 2)
     out = {m: tuple(float(v) for v in np.nanpercentile(a, q)) for m, a in acc.items()}
-    for a, b in pairs:
-        if a in acc and b in acc:
-            out[f"{a}-{b}"] = tuple(float(v) for v in np.nanpercentile(acc[a] - acc[b], q))
-    return out
+    diffs = {(a, b): tuple(float(v) for v in np.nanpercentile(acc[a] - acc[b], q))
+             for a, b in pairs if a in acc and b in acc}
+    return out, diffs
 
 
 def beta_curve(per_frame, betas, threshold: float, truth: str = "labels") -> np.ndarray:
@@ -280,10 +281,14 @@ def run_perception(cfg, extra: dict | None = None) -> dict:
         res["_frames"] = len(fr)
         res["_painted_labels"] = score_methods(pf, cfg.threshold, beta=cfg.beta, truth="labels")
         ids, cc = configuration_counts(pf, fr.config, cfg.threshold, beta=cfg.beta)
+        if beta_val is not None:
+            cc["fused_beta_val"] = configuration_counts(pf, fr.config, cfg.threshold, beta=beta_val)[1]["fused"]
         res["_configurations"] = len(ids)
-        res["_config_intervals"] = configuration_bootstrap(
+        ci, diffs = configuration_bootstrap(
             cc, int(boot.resamples), int(boot.seed), float(boot.level),
             pairs=tuple(("own", m) for m in ("fused", "local", *(extra or {})) if m != "own"))
+        res["_config_intervals"] = ci
+        res["_config_differences"] = {f"{a} - {b}": v for (a, b), v in diffs.items()}
         ds = Dataset(root)
         meta = {int(c): ds.meta(int(c)) for c in ids}
         for m, (right, total) in cc.items():
@@ -328,11 +333,12 @@ def run_perception(cfg, extra: dict | None = None) -> dict:
         lines.append(f"  {key}: " + ", ".join(iv))
     lines.append("")
     lines.append(f"{100 * float(boot.level):g} % intervals from a bootstrap over configurations ({int(boot.resamples)} "
-                 f"resamples, seed {int(boot.seed)}; the same draws for every method, so the differences are paired):")
+                 f"resamples, seed {int(boot.seed)}; the same draws for every method, so the differences are paired; "
+                 "with few configurations a percentile interval is narrower than its level):")
     for key, res in results.items():
         ci = res["_config_intervals"]
         iv = [f"{n} [{100 * ci[n][0]:.1f}, {100 * ci[n][1]:.1f}]" for n in names if n in ci]
-        iv += [f"{n} [{100 * lo:+.1f}, {100 * hi:+.1f}]" for n, (lo, hi) in ci.items() if "-" in n]
+        iv += [f"{n} [{100 * lo:+.1f}, {100 * hi:+.1f}]" for n, (lo, hi) in res["_config_differences"].items()]
         lines.append(f"  {key} ({res['_configurations']} configurations): " + ", ".join(iv))
     lines.append("")
     lines.append("per class (P / R / F1, %):")
@@ -351,11 +357,12 @@ def run_perception(cfg, extra: dict | None = None) -> dict:
     w.writeheader()
     w.writerows(rows)
     write_text_atomic(out / "table3.csv", buf.getvalue())
-    buf = io.StringIO(newline="")
-    w = csv.DictWriter(buf, fieldnames=list(per_cfg[0]))
-    w.writeheader()
-    w.writerows(per_cfg)
-    write_text_atomic(out / "table3_configurations.csv", buf.getvalue())
+    if per_cfg:
+        buf = io.StringIO(newline="")
+        w = csv.DictWriter(buf, fieldnames=list(per_cfg[0]))
+        w.writeheader()
+        w.writerows(per_cfg)
+        write_text_atomic(out / "table3_configurations.csv", buf.getvalue())
     summary_json = {"beta": cfg.beta, "beta_val": beta_val, "betas": betas,
                     "val_accuracy_vs_beta": None if curve is None else curve.tolist(), "results": results,
                     "models": {k: str(p) for k, p in paths.items()}}
