@@ -6,7 +6,7 @@ export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= osmesa
 STAMP := $(VENV)/.installed
 
-.PHONY: paper-data models reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own train-scale train-scale-local train-scale-own train-scale-global train-scale-own-seed1 export-own-pair export-own-flip evaluate evaluate-30 bench-perception plots dataset-size table3 bench-forests train-forest-edges train-hough-corner state-data train-corner-state train-corner-state-ensemble train-corner-locator grasp-aim lateral-accuracy state-heldout state-unseen
+.PHONY: paper-data models reproduce reproduce-fused setup demo test test-fast bench corner-states clean-data train-local train-global train-own train-all finetune finetune-local finetune-own finetune-scale finetune-scale-local finetune-scale-own train-scale train-scale-local train-scale-own train-scale-global train-scale-own-seed1 export-own-pair export-own-flip evaluate evaluate-30 bench-perception bench-controller plots dataset-size table3 bench-forests train-forest-edges train-hough-corner state-data train-corner-state train-corner-state-ensemble train-corner-locator grasp-aim lateral-accuracy state-heldout state-unseen
 
 # The install (torch with its CUDA libraries, MuJoCo, OpenCV) takes about 6.5 GB in $(VENV); less free
 # space than INSTALL_MIN_GB stops with a message instead of pip's "No space left on device" halfway.
@@ -205,6 +205,10 @@ reproduce-fused: $(STAMP)
 
 bench-perception: $(STAMP)
 	$(PY) benchmarks/perception.py
+
+# the controller's decision per frame, split by stage (edges, corner analysis, windows, corner nets)
+bench-controller: $(STAMP)
+	$(PY) benchmarks/controller.py
 
 # Random / Hough forests (issue 5): training time per tree against scikit-learn, inference time
 # per frame, peak RAM; writes docs/bench_forests.txt (BENCH_FORESTS=--quick for a short run).

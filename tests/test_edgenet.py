@@ -705,3 +705,29 @@ def test_make_training_budget_is_epochs_or_wall_clock(budget, epochs, max_time):
     cfg = compose("train", overrides)
     assert cfg.trainer.max_epochs == epochs
     assert cfg.trainer.max_time == max_time
+
+
+def test_zoom_tta_at_zoom_one_gives_the_pipelines_probabilities_back(tiny_dataset):
+    """scripts/zoom_tta.py: at zoom 1 the re-run V_d is the frame's and every pixel carries its own
+    probability back, so the zoomed reading equals the pipeline's; at zoom 1.5 it is a probability
+    per V_d pixel."""
+    import importlib.util
+
+    from clothsim.dataset import Dataset
+    from edgenet.runtime import OnnxPerception
+
+    spec = importlib.util.spec_from_file_location("zoom_tta", "scripts/zoom_tta.py")
+    zt = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(zt)
+    pipe = OnnxPerception(own="models/own.onnx", beta=0.6, threshold=0.5, threads=1)
+    n = 0
+    for _, _, f in Dataset(tiny_dataset).frames():
+        depth, z = f["depth_mm"].astype(np.float32) / 1000.0, float(f["z_ee"])
+        vd, p = pipe.probabilities(depth, z, ("own",))
+        if not vd.any():
+            continue
+        np.testing.assert_allclose(zt.zoomed_own(pipe, 1.0)(depth, vd, z), p["own"], atol=1e-6)
+        q = zt.zoomed_own(pipe, 1.5)(depth, vd, z)
+        assert q.shape == p["own"].shape and ((q >= 0) & (q <= 1)).all()
+        n += 1
+    assert n >= 3

@@ -1692,3 +1692,33 @@ def test_locator_override_records_list_the_override_grasps(tmp_path):
     assert rows == [["b", "7", "forward_hidden", "folded_backward", "off", "corner", "True"],
                     ["b", "7", "folded_backward", "folded_backward", "corner", "True"]], r.stdout
     assert r.stdout.splitlines()[-1] == "2 override grasps in 1 attempts; 1 held a corner"
+
+
+def test_controller_benchmark_times_each_stage_once(tiny_dataset, capsys):
+    """benchmarks/controller.py: every stage gets a row, the stages do not overlap (their shares
+    add up to at most the whole decision) and the whole decision is at least its largest stage."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_controller", "benchmarks/controller.py")
+    bc = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bc)
+    assert bc.main(["--dataset", str(tiny_dataset), "--frames", "3", "models=release"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    rows = {ln[:24].strip(): [float(x.rstrip("%")) for x in ln[24:].split()] for ln in lines[2:]}
+    assert list(rows) == [name for name, *_ in bc.STAGES] + ["whole decision"]
+    shares = [v[2] for k, v in rows.items() if k != "whole decision"]
+    assert sum(shares) <= 100.0 + 1e-6 and rows["whole decision"][2] == 100.0
+    assert rows["edges (own model)"][0] > 0
+    assert rows["whole decision"][0] >= max(v[0] for k, v in rows.items() if k != "whole decision")
+    # the timers are gone again: the functions are the modules' own
+    import edgenet.pipeline
+    import edgenet.runtime
+    import unfolding.corners
+    import unfolding.policy
+    import unfolding.statenet
+
+    assert "probabilities" not in edgenet.runtime.OnnxPerception.__dict__
+    assert edgenet.runtime.OnnxPerception.probabilities is edgenet.pipeline.EdgePipeline.probabilities
+    assert unfolding.policy.analyse is unfolding.corners.analyse and unfolding.policy.locate is unfolding.corners.locate
+    assert unfolding.statenet.lateral_input.__module__ == "unfolding.statenet"
+    assert unfolding.statenet.lateral_input.__name__ == "lateral_input"

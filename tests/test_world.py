@@ -494,3 +494,42 @@ def test_hem_distance_rebuilds_and_bins_the_border_distance(tiny_cfg, tmp_path):
     assert [r["pixels"] for r in rows] == [1, 1, 0, 1, 1] and [r["right"] for r in rows] == [0, 1, 0, 0, 1]
     assert [r["share_of_misread"] for r in rows] == [0.5, 0.0, 0.0, 0.5, 0.0]
     assert text.splitlines()[-1].split()[:2] == ["all", "4"]
+
+
+def _script(name):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, f"scripts/{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_hem_fold_persistence_folds_border_points_and_measures_the_layers(tiny_cfg, capsys):
+    """scripts/hem_fold_persistence.py: on the flat sheet the nearest other layer of a vertex is its
+    nearest grid neighbour at least FAR away; a run folds only non-corner border points clear of
+    the held corner, and reports each fold's layer distances before the release and after."""
+    import argparse
+
+    hf = _script("hem_fold_persistence")
+    cfg = tiny_cfg()
+    with World(cloth_params(cfg["cloth"]), cfg["world"], cfg["camera"]) as w:   # the flat sheet
+        nx, ny = w.cloth.grid
+        spacing = sorted(s for s in (w.cloth.width / (nx - 1), w.cloth.height / (ny - 1)) if s >= hf.FAR)[0]
+        for v in (int(w.scene.corners[0]), int(w.scene.border[3]), w.scene.nvert // 2):
+            assert hf.nearest_layer(w.scene, v) == pytest.approx(spacing, abs=1e-6)
+    args = argparse.Namespace(folds=2, width=(0.02, 0.04), gap=0.01, clear=0.1, follow=1.0, tol=0.005)
+    rows = hf.run((cfg, 5, args))
+    assert len(rows) == 2
+    with World(cloth_params(cfg["cloth"]), cfg["world"], cfg["camera"]) as w:
+        corners, border = set(w.scene.corners.tolist()), set(w.scene.border.tolist())
+    for seed, v, width, side, before, after in rows:
+        assert seed == 5 and v in border and v not in corners
+        assert 0.02 <= width <= 0.04 and side in (1.0, -1.0)
+        assert 0 < before < 1 and 0 < after < 1
+    assert hf.main(["--cloth", "train", "--configurations", "1", "--folds", "1", "--workers", "1",
+                    "--set", "cloth.grid=[9,7]", "--set", "world.settle.max_time=1.0", "--follow", "1.0"]) == 0
+    out = capsys.readouterr().out
+    assert "cloth train cloth.grid=[9,7] world.settle.max_time=1.0: 1 hem folds on 1 configurations" in out
+    with pytest.raises(SystemExit):
+        hf.main(["--width", "0.05", "0.01"])
