@@ -79,7 +79,8 @@ def fold_hem(world, v: int, width: float, side: float, gap: float, follow_s: flo
     finally:
         world.robot.settle_after = True
     sc.settle()
-    assert rb.holding(HOLDER)
+    if not rb.holding(HOLDER):
+        raise RuntimeError(f"the holding gripper lost the cloth while the hem at vertex {v} was folded")
     return before, nearest_layer(sc, v)
 
 

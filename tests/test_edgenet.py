@@ -731,3 +731,34 @@ def test_zoom_tta_at_zoom_one_gives_the_pipelines_probabilities_back(tiny_datase
         assert q.shape == p["own"].shape and ((q >= 0) & (q <= 1)).all()
         n += 1
     assert n >= 3
+
+
+def test_compare_table3_pairs_two_runs_over_their_configurations(tmp_path, capsys):
+    """scripts/compare_table3.py: the per-cloth accuracies and the paired difference of two runs'
+    table3_configurations.csv; a run that scored other pixels is refused."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("compare_table3", "scripts/compare_table3.py")
+    ct = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ct)
+
+    def run(name, accs, pixels=100):
+        d = tmp_path / name
+        d.mkdir()
+        rows = ["cloth,configuration,seed,shape_change,method,pixels,accuracy"]
+        rows += [f"b,{i},{i},none,own,{pixels},{a}" for i, a in enumerate(accs)]
+        rows += [f"b,{i},{i},none,local,{pixels},0.5" for i in range(len(accs))]
+        (d / "table3_configurations.csv").write_text("\n".join(rows) + "\n")
+        return str(d)
+
+    base = run("base", [0.90, 0.80, 0.70, 0.60])
+    cand = run("cand", [0.95, 0.85, 0.75, 0.55])       # +5 points on three, -5 on one
+    assert ct.main([base, cand]) == 0
+    line = capsys.readouterr().out.splitlines()[1]
+    assert line.startswith("  b: 75.00 -> 77.50  (+2.50 [") and "better 3, worse 1" in line
+    lo, hi = (float(x) for x in line.split("[")[1].split("]")[0].split(","))
+    assert -5.0 <= lo <= 2.5 <= hi <= 5.0
+    with pytest.raises(SystemExit, match="other configurations or pixels"):
+        ct.main([base, run("other", [0.9, 0.8, 0.7, 0.6], pixels=99)])
+    with pytest.raises(SystemExit, match="no rows for method 'fused'"):
+        ct.main([base, cand, "--method", "fused"])
