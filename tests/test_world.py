@@ -507,8 +507,8 @@ def _script(name):
 
 def test_hem_fold_persistence_folds_border_points_and_measures_the_layers(tiny_cfg, capsys):
     """scripts/hem_fold_persistence.py: on the flat sheet the nearest other layer of a vertex is its
-    nearest grid neighbour at least FAR away; a run folds only non-corner border points clear of
-    the held corner, and reports each fold's layer distances before the release and after."""
+    nearest grid neighbour at least FAR away; a run folds only non-corner border points and reports
+    each fold's width, face and layer distances before the release and after."""
     import argparse
 
     hf = _script("hem_fold_persistence")
