@@ -59,8 +59,7 @@ def fold_hem(world, v: int, width: float, side: float, gap: float, follow_s: flo
         n = n if n @ (eye - V[v]) >= 0 else -n
         return target + side * n * height
 
-    world.robot.settle_after = False
-    try:
+    with world._scripted():          # the world's scripted moves: no settle after each
         if not rb.grasp_vertex(FREE, v).ok:
             return float("nan"), float("nan")
         mid = sc.gripper_mocap[FREE]
@@ -76,8 +75,6 @@ def fold_hem(world, v: int, width: float, side: float, gap: float, follow_s: flo
         before = nearest_layer(sc, v)
         rb.release(FREE)
         rb.move(FREE, [world.cfg["robot"]["home"][FREE]])
-    finally:
-        world.robot.settle_after = True
     sc.settle()
     if not rb.holding(HOLDER):
         raise RuntimeError(f"the holding gripper lost the cloth while the hem at vertex {v} was folded")

@@ -46,3 +46,17 @@ def tiny_dataset(tmp_path_factory):
     cfg = OmegaConf.to_container(compose("generate", TINY + ["data.views=3", "data.configurations=3"]), resolve=True)
     generate(cfg, out, progress=False)
     return out
+
+
+@pytest.fixture
+def load_script():
+    """Import a script or benchmark file (scripts/x.py, benchmarks/x.py) as a module."""
+    import importlib.util
+    from pathlib import Path
+
+    def load(path):
+        spec = importlib.util.spec_from_file_location(Path(path).stem, path)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        return mod
+    return load

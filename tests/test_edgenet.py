@@ -707,18 +707,14 @@ def test_make_training_budget_is_epochs_or_wall_clock(budget, epochs, max_time):
     assert cfg.trainer.max_time == max_time
 
 
-def test_zoom_tta_at_zoom_one_gives_the_pipelines_probabilities_back(tiny_dataset):
+def test_zoom_tta_at_zoom_one_gives_the_pipelines_probabilities_back(tiny_dataset, load_script):
     """scripts/zoom_tta.py: at zoom 1 the re-run V_d is the frame's and every pixel carries its own
     probability back, so the zoomed reading equals the pipeline's; at zoom 1.5 it is a probability
     per V_d pixel."""
-    import importlib.util
-
     from clothsim.dataset import Dataset
     from edgenet.runtime import OnnxPerception
 
-    spec = importlib.util.spec_from_file_location("zoom_tta", "scripts/zoom_tta.py")
-    zt = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(zt)
+    zt = load_script("scripts/zoom_tta.py")
     pipe = OnnxPerception(own="models/own.onnx", beta=0.6, threshold=0.5, threads=1)
     n = 0
     for _, _, f in Dataset(tiny_dataset).frames():
@@ -733,14 +729,10 @@ def test_zoom_tta_at_zoom_one_gives_the_pipelines_probabilities_back(tiny_datase
     assert n >= 3
 
 
-def test_compare_table3_pairs_two_runs_over_their_configurations(tmp_path, capsys):
+def test_compare_table3_pairs_two_runs_over_their_configurations(tmp_path, capsys, load_script):
     """scripts/compare_table3.py: the per-cloth accuracies and the paired difference of two runs'
     table3_configurations.csv; a run that scored other pixels is refused."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("compare_table3", "scripts/compare_table3.py")
-    ct = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(ct)
+    ct = load_script("scripts/compare_table3.py")
 
     def run(name, accs, pixels=100):
         d = tmp_path / name

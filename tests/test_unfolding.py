@@ -1694,14 +1694,10 @@ def test_locator_override_records_list_the_override_grasps(tmp_path):
     assert r.stdout.splitlines()[-1] == "2 override grasps in 1 attempts; 1 held a corner"
 
 
-def test_controller_benchmark_times_each_stage_once(tiny_dataset, capsys):
+def test_controller_benchmark_times_each_stage_once(tiny_dataset, capsys, load_script):
     """benchmarks/controller.py: every stage gets a row, the stages do not overlap (their shares
     add up to at most the whole decision) and the whole decision is at least its largest stage."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("bench_controller", "benchmarks/controller.py")
-    bc = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bc)
+    bc = load_script("benchmarks/controller.py")
     assert bc.main(["--dataset", str(tiny_dataset), "--frames", "3", "models=release"]) == 0
     lines = capsys.readouterr().out.splitlines()
     rows = {ln[:24].strip(): [float(x.rstrip("%")) for x in ln[24:].split()] for ln in lines[2:]}

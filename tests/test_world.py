@@ -496,22 +496,13 @@ def test_hem_distance_rebuilds_and_bins_the_border_distance(tiny_cfg, tmp_path):
     assert text.splitlines()[-1].split()[:2] == ["all", "4"]
 
 
-def _script(name):
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location(name, f"scripts/{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_hem_fold_persistence_folds_border_points_and_measures_the_layers(tiny_cfg, capsys):
+def test_hem_fold_persistence_folds_border_points_and_measures_the_layers(tiny_cfg, capsys, load_script):
     """scripts/hem_fold_persistence.py: on the flat sheet the nearest other layer of a vertex is its
     nearest grid neighbour at least FAR away; a run folds only non-corner border points and reports
     each fold's width, face and layer distances before the release and after."""
     import argparse
 
-    hf = _script("hem_fold_persistence")
+    hf = load_script("scripts/hem_fold_persistence.py")
     cfg = tiny_cfg()
     with World(cloth_params(cfg["cloth"]), cfg["world"], cfg["camera"]) as w:   # the flat sheet
         nx, ny = w.cloth.grid
