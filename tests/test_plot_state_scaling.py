@@ -1,14 +1,5 @@
 """scripts/plot_state_scaling.py reads lateral_accuracy.py's paired output."""
-import importlib.util
-
 import pytest
-
-
-def _script():
-    spec = importlib.util.spec_from_file_location("plot_state_scaling", "scripts/plot_state_scaling.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 TEXT = """model0 = a.onnx
@@ -20,8 +11,8 @@ model1_own - model0_own: +2.4 points, 95 % interval over 24 resampled configurat
 """
 
 
-def test_parse_takes_one_edge_sets_rows_and_intervals(tmp_path):
-    ps = _script()
+def test_parse_takes_one_edge_sets_rows_and_intervals(tmp_path, load_script):
+    ps = load_script("scripts/plot_state_scaling.py")
     acc, ci, n = ps.parse(TEXT, "own")
     assert (acc, ci, n) == ({"model0": 86.1, "model1": 88.5}, {"model1": (0.5, 4.3)}, 576)
     (tmp_path / "s.txt").write_text(TEXT)

@@ -382,14 +382,10 @@ def test_detail_channel_is_the_relief_about_the_windows_median():
     np.testing.assert_allclose(y[4], x[4].reshape(20, 2, 20, 2).mean((1, 3)), atol=1e-6)
 
 
-def test_arms_pool_their_members_and_compare_accuracies():
+def test_arms_pool_their_members_and_compare_accuracies(load_script):
     """lateral_accuracy's arms: counts summed over members per configuration; the difference is of
     accuracies, so arms of unequal size compare (hand-counted)."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("lateral_accuracy", "scripts/lateral_accuracy.py")
-    la = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(la)
+    la = load_script("scripts/lateral_accuracy.py")
     hits = {"model0_own": {0: [5, 10], 1: [6, 10]}, "model1_own": {0: [7, 10], 1: [8, 10]},
             "model2_own": {0: [9, 10], 1: [9, 10]}}
     pair = la.arm_hits(hits, ["model0_own", "model1_own"])
@@ -400,12 +396,8 @@ def test_arms_pool_their_members_and_compare_accuracies():
     assert la.rate_difference(pair, pair, 50)[:3] == (0.0, 0.0, 0.0)
 
 
-def test_paired_difference_resamples_whole_configurations():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("lateral_accuracy", "scripts/lateral_accuracy.py")
-    la = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(la)
+def test_paired_difference_resamples_whole_configurations(load_script):
+    la = load_script("scripts/lateral_accuracy.py")
     ref, other = {0: [5, 10], 1: [5, 10]}, {0: [6, 10], 1: [5, 10]}
     d, lo, hi, n = la.paired_difference(ref, other, 400)
     # +1 correct of 20 points; resampling two configurations gives +0, +5 or +10 points
@@ -479,12 +471,8 @@ def test_flip_segments_swaps_whole_runs_of_one_edge_class():
     assert len(seen) > 4                              # the runs are drawn independently
 
 
-def test_view_agreement_counts_a_misreading_after_a_misreading_circularly():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("view_agreement", "scripts/view_agreement.py")
-    va = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(va)
+def test_view_agreement_counts_a_misreading_after_a_misreading_circularly(load_script):
+    va = load_script("scripts/view_agreement.py")
     w = np.zeros((1, 2, 4), bool)
     w[0, 0, [0, 1]] = True            # left: two neighbouring views misread
     w[0, 1, 3] = True                 # right: the last view, whose next view (circularly) is view 0
@@ -494,12 +482,8 @@ def test_view_agreement_counts_a_misreading_after_a_misreading_circularly():
     assert q == pytest.approx(1 / 3)                               # left 1 -> 0 (1 + 3 = 4 = 0)
 
 
-def test_view_agreement_second_look_replays_look_again_on_turned_views():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("view_agreement", "scripts/view_agreement.py")
-    va = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(va)
+def test_view_agreement_second_look_replays_look_again_on_turned_views(load_script):
+    va = load_script("scripts/view_agreement.py")
     # one configuration, 4 views; classes 0 real, 1 backward, 2 visible, 3 hidden, 4 unknown
     pred = np.array([[[2, 1, 0, 1], [1, 1, 1, 1]]])        # left reads visible, -, real, -; right backward
     p = np.array([[[0.6, 0.9, 0.95, 0.9], [0.9, 0.9, 0.9, 0.9]]])
@@ -600,19 +584,16 @@ def test_context_channels_are_a_wider_window_about_the_same_point():
     assert torch.allclose(y[:, 0], y[:, 4]) and not torch.allclose(y[:, 0], t[:, 0])
 
 
-def test_state_confusions_draws_the_windows_of_a_confusion(tiny_dataset, tmp_path):
+def test_state_confusions_draws_the_windows_of_a_confusion(tiny_dataset, tmp_path, load_script):
     """scripts/state_confusions.py: the picture of a window (depth grey on the silhouette, edge
     classes coloured), and on a dataset the counts it prints add up and its PNG is written."""
-    import importlib.util
     import subprocess
     import sys
 
     from clothsim.dataset import Dataset
     from clothsim.states import STATE_NAMES
 
-    spec = importlib.util.spec_from_file_location("state_confusions", "scripts/state_confusions.py")
-    sc = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(sc)
+    sc = load_script("scripts/state_confusions.py")
     x = np.zeros((4, 10, 10), np.float32)
     x[1, 2:8, 2:8] = 1
     x[0, 2:8, 2:8] = -1.0                          # nearest: darkest cloth grey

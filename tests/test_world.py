@@ -399,18 +399,14 @@ def test_alternating_mesh_is_its_own_mirror_image_with_the_grids_vertices(tiny_c
         ClothScene(cloth_params(cfg["cloth"]), {**cfg["world"], "cloth_mesh": "hex"})
 
 
-def test_hidden_turn_counts_what_a_half_turn_shows(tiny_cfg, tmp_path):
+def test_hidden_turn_counts_what_a_half_turn_shows(tiny_cfg, tmp_path, load_script):
     """scripts/hidden_turn.py: the opposite view on an orbit (and an error without one), and on a
     4-view dataset the rebuilt configurations give back the stored states, every hidden point is
     counted once, and its visibility is read from the stored views."""
-    import importlib.util
-
     from clothsim.dataset import Dataset
     from clothsim.generate import generate
 
-    spec = importlib.util.spec_from_file_location("hidden_turn", "scripts/hidden_turn.py")
-    ht = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(ht)
+    ht = load_script("scripts/hidden_turn.py")
     vis = np.zeros((4, 4), bool)
     vis[2, 1] = vis[3, 3] = True
     angles = [0.0, 90.0, 180.0, 270.0]
@@ -450,19 +446,15 @@ def test_hidden_turn_counts_what_a_half_turn_shows(tiny_cfg, tmp_path):
     assert len((tmp_path / "p.jsonl").read_text().splitlines()) == len(points)
 
 
-def test_hem_distance_rebuilds_and_bins_the_border_distance(tiny_cfg, tmp_path):
+def test_hem_distance_rebuilds_and_bins_the_border_distance(tiny_cfg, tmp_path, load_script):
     """scripts/hem_distance.py: rebuilt views give back the stored exact labels (a tampered label is
     an error), every exact-physical pixel lies within exact_radius of a projected border point, and
     the bins count each true non-physical pixel once with the model's accuracy."""
-    import importlib.util
-
     from clothsim.dataset import Dataset
     from clothsim.generate import generate, manifest_generate_config
     from clothsim.labels import PHYSICAL
 
-    spec = importlib.util.spec_from_file_location("hem_distance", "scripts/hem_distance.py")
-    hd = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(hd)
+    hd = load_script("scripts/hem_distance.py")
     out = tmp_path / "d"
     generate(tiny_cfg("data.configurations=1", "seed=3"), out, progress=False)
     ds = Dataset(out)
