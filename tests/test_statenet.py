@@ -624,3 +624,35 @@ def test_state_confusions_draws_the_windows_of_a_confusion(tiny_dataset, tmp_pat
                         "models/corner_state.onnx", "--true", "unknown", "--read", "unknown", "--out", str(out)],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "--true and --read must differ" in r.stderr
+
+
+def test_corner_models_read_the_optimizer_and_scheduler_from_their_config():
+    """model.scheduler reaches the corner-state classifier (and the corner locator, which inherits
+    its model group) through edgenet.lit.optimizers, as it reaches the edge models: the cosine
+    schedule decays the rate to eta_min over T_max epochs; a wrong name is refused by key."""
+    import hydra
+    import torch
+
+    from clothsim.configs import compose
+    from edgenet.lit import optimizers
+
+    cfg = compose("train", ["model=corner_state"])
+    assert cfg.model.scheduler is None                   # the release's recipe: a constant rate
+    assert isinstance(hydra.utils.instantiate(cfg.model).configure_optimizers(), torch.optim.AdamW)
+    cfg = compose("train", ["model=corner_state", "model.scheduler={name:cosine,T_max:4}"])
+    got = hydra.utils.instantiate(cfg.model).configure_optimizers()
+    opt, sch = got["optimizer"], got["lr_scheduler"]
+    assert isinstance(opt, torch.optim.AdamW) and opt.param_groups[0]["lr"] == pytest.approx(1e-3)
+    lrs = []
+    for _ in range(4):
+        opt.step()
+        sch.step()
+        lrs.append(opt.param_groups[0]["lr"])
+    assert lrs[0] == pytest.approx(1e-3 * (1 + np.cos(np.pi / 4)) / 2) and lrs[-1] == pytest.approx(0.0, abs=1e-12)
+    loc = hydra.utils.instantiate(compose("train", ["model=corner_locator", "model.scheduler={name:cosine,T_max:4}"]).model)
+    assert "lr_scheduler" in loc.configure_optimizers()
+    p = [torch.nn.Parameter(torch.zeros(1))]
+    with pytest.raises(KeyError, match="model.scheduler.name"):
+        optimizers(p, {"name": "adamw", "lr": 1e-3}, {"name": "step"})
+    with pytest.raises(KeyError, match="model.optimizer.name"):
+        optimizers(p, {"name": "lion", "lr": 1e-3}, None)

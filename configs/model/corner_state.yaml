@@ -26,6 +26,8 @@ model:
                            # its 4 channels after the first 4 at the same net size (null = off; not with detail_m)
     max_context_px: 400    # px: the context window's clamp (min_window_px is shared)
   optimizer: {name: adamw, lr: 1.0e-3, weight_decay: 1.0e-4}
+  scheduler: null         # constant rate (the release's recipe), or {name: cosine, T_max: 20} (decay to 0 over the
+                           # 20 epochs) / {name: plateau, factor: 0.3, patience: 2} on val/acc: edgenet.lit.optimizers
   augment:
     flip_edges: 0.05       # fraction of edge pixels whose class is swapped (edge-classifier errors)
     flip_segments: 0.0     # probability that a whole connected run of one edge class is swapped (0 = off):

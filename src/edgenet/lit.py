@@ -25,6 +25,27 @@ ARGMAX = 0.5
 OPTIMIZERS = {"adam": torch.optim.Adam, "adamw": torch.optim.AdamW, "sgd": torch.optim.SGD}
 
 
+def optimizers(params, optimizer: dict, scheduler: dict | None, default: str = "adam"):
+    """Lightning's configure_optimizers value from model.optimizer ({name, **kwargs}) and
+    model.scheduler (null, {name: plateau, ...} on val/acc, or {name: cosine, T_max, ...}), shared
+    by every trained module so that each config group reads the same way."""
+    o = dict(optimizer)
+    name = o.pop("name", default)
+    if name not in OPTIMIZERS:
+        raise KeyError(f"model.optimizer.name must be one of {sorted(OPTIMIZERS)}, got {name!r}")
+    opt = OPTIMIZERS[name](params, **o)
+    sch = dict(scheduler or {})
+    kind = sch.pop("name", None)
+    if kind is None:
+        return opt
+    if kind == "plateau":       # for time-budgeted runs: decay when val/acc stalls
+        s = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, mode="max", **sch)
+        return {"optimizer": opt, "lr_scheduler": {"scheduler": s, "monitor": "val/acc"}}
+    if kind == "cosine":
+        return {"optimizer": opt, "lr_scheduler": torch.optim.lr_scheduler.CosineAnnealingLR(opt, **sch)}
+    raise KeyError(f"model.scheduler.name must be null, 'plateau' or 'cosine', got {kind!r}")
+
+
 class EdgeModule(pl.LightningModule):
     kind = ""
 
@@ -53,21 +74,7 @@ class EdgeModule(pl.LightningModule):
         self.train_acc = BinaryAccuracy()
 
     def configure_optimizers(self):
-        o = dict(self.hparams.optimizer)
-        name = o.pop("name", "adam")
-        if name not in OPTIMIZERS:
-            raise KeyError(f"model.optimizer.name must be one of {sorted(OPTIMIZERS)}, got {name!r}")
-        opt = OPTIMIZERS[name](self.net.parameters(), **o)
-        sch = dict(self.hparams.get("scheduler") or {})
-        kind = sch.pop("name", None)
-        if kind is None:
-            return opt
-        if kind == "plateau":       # for time-budgeted runs: decay when val/acc stalls
-            s = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, mode="max", **sch)
-            return {"optimizer": opt, "lr_scheduler": {"scheduler": s, "monitor": "val/acc"}}
-        if kind == "cosine":
-            return {"optimizer": opt, "lr_scheduler": torch.optim.lr_scheduler.CosineAnnealingLR(opt, **sch)}
-        raise KeyError(f"model.scheduler.name must be null, 'plateau' or 'cosine', got {kind!r}")
+        return optimizers(self.net.parameters(), self.hparams.optimizer, self.hparams.get("scheduler"))
 
     def on_train_epoch_start(self):
         dm = getattr(self.trainer, "datamodule", None)

@@ -20,6 +20,7 @@ from torch.utils.data import DataLoader, TensorDataset
 
 from clothsim.dataset import Dataset, distinct_configurations
 from clothsim.states import STATE_NAMES
+from edgenet.lit import optimizers
 
 from .corners import label_edges, lateral_pixels, outline, silhouette
 from .statenet import INPUT_FORMAT, channels, heat_peak, lateral_input, to_net, window_size
@@ -171,7 +172,8 @@ def flip_segments(edges: torch.Tensor, p: float) -> torch.Tensor:
 class CornerStateModule(pl.LightningModule):
     kind = "corner_state"
 
-    def __init__(self, *, net: dict, input: dict, optimizer: dict, augment: dict, class_weight_power: float = 0.5):
+    def __init__(self, *, net: dict, input: dict, optimizer: dict, augment: dict, class_weight_power: float = 0.5,
+                 scheduler: dict | None = None):
         super().__init__()
         self.save_hyperparameters()
         n = dict(net)
@@ -233,9 +235,7 @@ class CornerStateModule(pl.LightningModule):
         self.log("val/acc", (logits.argmax(1) == y).float().mean(), prog_bar=True, reduce_fx="mean")
 
     def configure_optimizers(self):
-        o = dict(self.hparams.optimizer)
-        o.pop("name", None)
-        return torch.optim.AdamW(self.parameters(), **o)
+        return optimizers(self.parameters(), self.hparams.optimizer, self.hparams.get("scheduler"), default="adamw")
 
 
 class LocatorNet(nn.Module):
@@ -280,10 +280,10 @@ class CornerLocatorModule(CornerStateModule):
     kind = "corner_locator"
 
     def __init__(self, *, net: dict, input: dict, optimizer: dict, augment: dict, loss: dict,
-                 class_weight_power: float = 0.5):
+                 class_weight_power: float = 0.5, scheduler: dict | None = None):
         pl.LightningModule.__init__(self)
         self.save_hyperparameters(dict(net=net, input=input, optimizer=optimizer, augment=augment,
-                                       class_weight_power=class_weight_power, loss=loss))
+                                       class_weight_power=class_weight_power, loss=loss, scheduler=scheduler))
         n = dict(net)
         n.pop("name", None)
         self.net = LocatorNet(size=int(input["size"]), in_channels=len(channels(input)), **n)
