@@ -33,7 +33,7 @@ def one(args):
         seed = config_seed(seed0, i, attempt)
         try:
             world, rec, rng = make_configuration(cfg, seed, shape_change=False)
-        except SimulationError as e:
+        except SimulationError:
             continue
         try:
             def read():

@@ -32,7 +32,6 @@ def test_reset_is_seeded_and_observation_is_what_a_robot_has(env):
 
 def test_actions_run_and_report(env):
     obs, info = env.reset(seed=1)
-    gt = info["ground_truth"]
     far = {"type": ACTIONS.index("grasp"), "arm": 1, "target": np.array([0.7, -0.7, 0.2], np.float32),
            "path": np.zeros((8, 3), np.float32), "angle": np.zeros(1, np.float32)}
     obs, r, term, trunc, info = env.step(far)

@@ -19,7 +19,7 @@ def world(tiny_cfg):
 
 def test_initial_position_hangs_from_a_corner(world):
     w, cfg = world
-    info = w.initial_position(np.random.default_rng(3))
+    w.initial_position(np.random.default_rng(3))
     sc, rb = w.scene, w.robot
     assert rb.holding(HOLDER) and not rb.holding(FREE)
     from clothsim.states import held_corner
