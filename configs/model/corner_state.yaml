@@ -28,6 +28,8 @@ model:
   optimizer: {name: adamw, lr: 1.0e-3, weight_decay: 1.0e-4}
   scheduler: null         # constant rate (the release's recipe), or {name: cosine, T_max: 20} (decay to 0 over the
                            # 20 epochs) / {name: plateau, factor: 0.3, patience: 2} on val/acc: edgenet.lit.optimizers
+                           # Cosine over 20 epochs, tried: held-out training towel +0.6 [-0.3, +1.7] (3 seeds),
+                           # not adopted; the unseen cloths +0.2 to +2.6 (docs/state_cosine.txt)
   augment:
     flip_edges: 0.05       # fraction of edge pixels whose class is swapped (edge-classifier errors)
     flip_segments: 0.0     # probability that a whole connected run of one edge class is swapped (0 = off):
