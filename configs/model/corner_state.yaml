@@ -26,7 +26,7 @@ model:
                            # its 4 channels after the first 4 at the same net size (null = off; not with detail_m)
     max_context_px: 400    # px: the context window's clamp (min_window_px is shared)
   optimizer: {name: adamw, lr: 1.0e-3, weight_decay: 1.0e-4}
-  scheduler: null         # constant rate (the release's recipe), or {name: cosine, T_max: 20} (decay to 0 over the
+  scheduler: null          # constant rate (the release's recipe), or {name: cosine, T_max: 20} (decay to 0 over the
                            # 20 epochs) / {name: plateau, factor: 0.3, patience: 2} on val/acc: edgenet.lit.optimizers
                            # Cosine over 20 epochs, tried: held-out training towel +0.6 [-0.3, +1.7] (3 seeds),
                            # not adopted; the unseen cloths +0.2 to +2.6 (docs/state_cosine.txt)
