@@ -106,6 +106,39 @@ def test_fusion_is_eq5():
         fuse(pl, pg, 1.5)
 
 
+def test_adapt_batchnorm_reestimates_only_the_statistics_on_the_new_inputs():
+    from edgenet.adapt import adapt_batchnorm
+
+    torch.manual_seed(0)
+    net = torch.nn.Sequential(torch.nn.Conv2d(2, 3, 3, padding=1), torch.nn.BatchNorm2d(3),
+                              torch.nn.Dropout(0.5), torch.nn.BatchNorm2d(3)).eval()
+    before = {k: v.clone() for k, v in net.state_dict().items()}
+    x = 5 + 2 * torch.randn(8, 2, 6, 6)                  # a "new domain": far from BN's (0, 1) init
+    out = adapt_batchnorm(net, [x[:4], x[4:]])
+    for k, v in net.state_dict().items():                # the given net is left as it was
+        assert torch.equal(v, before[k]), k
+    assert not out.training and not any(m.training for m in out.modules())
+    conv, bn = out[0], out[1]
+    h = conv(x)
+    halves = torch.stack([h[:4].mean((0, 2, 3)), h[4:].mean((0, 2, 3))])
+    assert torch.allclose(bn.running_mean, halves.mean(0), atol=1e-5)      # cumulative: equal batches
+    vars_ = torch.stack([h[:4].transpose(0, 1).flatten(1).var(1), h[4:].transpose(0, 1).flatten(1).var(1)])
+    assert torch.allclose(bn.running_var, vars_.mean(0), rtol=1e-4)
+    assert torch.equal(conv.weight, net[0].weight) and torch.equal(bn.weight, net[1].weight)
+    # the second BN saw the first one's output with the dropout between them off: about (0, 1)
+    y = out[:3](x)
+    assert torch.allclose(out[3].running_mean, y.mean((0, 2, 3)), atol=0.05)
+    assert torch.allclose(out[3].running_var, torch.ones(3), atol=0.1)
+    with pytest.raises(ValueError, match="no BatchNorm"):
+        adapt_batchnorm(torch.nn.Sequential(torch.nn.Conv2d(2, 3, 1)), [x])
+    with pytest.raises(ValueError, match="no adaptation inputs"):
+        adapt_batchnorm(net, [])
+    with pytest.raises(ValueError, match="2 values per channel"):
+        adapt_batchnorm(torch.nn.Sequential(torch.nn.Linear(2, 3), torch.nn.BatchNorm1d(3)), [torch.ones(1, 2)])
+    one = adapt_batchnorm(net, [x[:1]])                  # one image: its pixels give the statistics
+    assert torch.allclose(one[1].running_mean, conv(x[:1]).mean((0, 2, 3)), atol=1e-5)
+
+
 def test_table3_counts_and_bootstraps_by_configuration():
     from edgenet.evaluation import configuration_bootstrap, configuration_counts
 
@@ -727,6 +760,46 @@ def test_zoom_tta_at_zoom_one_gives_the_pipelines_probabilities_back(tiny_datase
         assert q.shape == p["own"].shape and ((q >= 0) & (q <= 1)).all()
         n += 1
     assert n >= 3
+
+
+def test_adabn_edges_adapts_on_the_runtimes_own_inputs_and_exports_what_it_reads(tiny_dataset, tmp_path,
+                                                                                  load_script):
+    """scripts/adabn_edges.py: the own net's inputs are tapped from the runtime (one per frame with a
+    cloth, of a set's configurations only), the BatchNorm statistics adapted on them reach the ONNX
+    export, and the runtime reads that export."""
+    from types import SimpleNamespace
+
+    from edgenet.adapt import adapt_batchnorm, batchnorms
+    from edgenet.export import export_module
+    from edgenet.lit import EdgeUNetModule
+    from edgenet.runtime import OnnxPerception
+
+    ab = load_script("scripts/adabn_edges.py")
+    pp = OnnxPerception(own="models/own.onnx", beta=0.6, threshold=0.5, threads=1).pp
+    torch.manual_seed(0)
+    m = EdgeUNetModule(net={"name": "edge_unet", "widths": [4, 8], "context_dilations": [2]},
+                       optimizer={"name": "adam", "lr": 1e-3}, preprocess=pp.to_dict()).eval()
+    base = export_module(m, tmp_path / "base.onnx")
+    frames = ab.set_frames(f"{tiny_dataset}:1:3", pp)
+    assert set(frames.config.tolist()) == {1, 2} and len(frames) == 6
+    cfg = SimpleNamespace(beta=0.6, threshold=0.5, threads=1)
+    inputs = ab.own_inputs(base, frames, cfg)
+    assert 3 <= len(inputs) <= 6 and all(x.shape[:2] == (1, 2) for x in inputs)
+    assert all(set(torch.unique(x[0, 1]).tolist()) <= {0.0, 1.0} for x in inputs)    # channel 2 is V_d
+    ad = adapt_batchnorm(m.net, inputs)
+    first = batchnorms(ad)[0]
+    assert not torch.allclose(first.running_mean, batchnorms(m.net)[0].running_mean)
+    m.net = ad
+    adapted = export_module(m, tmp_path / "adapted.onnx")
+    pb = OnnxPerception(own=base, beta=0.6, threshold=0.5, threads=1)
+    pa = OnnxPerception(own=adapted, beta=0.6, threshold=0.5, threads=1)
+    depth = frames.depth_mm[0].astype(np.float32) / 1000.0
+    vb, qb = pb.probabilities(depth, float(frames.z_ee[0]), ("own",))
+    va, qa = pa.probabilities(depth, float(frames.z_ee[0]), ("own",))
+    assert np.array_equal(vb, va) and vb.any()
+    assert not np.allclose(qa["own"], qb["own"], atol=1e-4)
+    with pytest.raises(SystemExit, match="no frame"):
+        ab.set_frames(f"{tiny_dataset}:5:7", pp)
 
 
 def test_compare_table3_pairs_two_runs_over_their_configurations(tmp_path, capsys, load_script):

@@ -396,6 +396,35 @@ def test_arms_pool_their_members_and_compare_accuracies(load_script):
     assert la.rate_difference(pair, pair, 50)[:3] == (0.0, 0.0, 0.0)
 
 
+def test_adabn_states_reads_the_planners_windows_and_no_state_of_the_adaptation_frames(tiny_dataset, load_script):
+    """scripts/adabn_states.py: windows are lateral_input's on the own model's edges, one row per
+    lateral point (slot -1 where the analysis found none, scored as read unknown); labelled=False
+    returns no states. The difference of two arms is of accuracies over configurations (hand-counted)."""
+    import torch
+
+    from clothsim.dataset import Dataset
+    from unfolding.views import ViewReader
+
+    ab = load_script("scripts/adabn_states.py")
+    inp = dict(CFG, close_px=2, tie_px=1.0, min_cloth_px=20)
+    reader = ViewReader(own="models/own.onnx")
+    x, y, cfgs, slots = ab.windows(reader, f"{tiny_dataset}:1:3", inp, labelled=True)
+    c = Dataset(tiny_dataset).configuration(1)
+    assert len(y) == 2 * 3 * 2 and set(cfgs.tolist()) == {1, 2}
+    assert y[:2].tolist() == [int(c["left_state"][0]), int(c["right_state"][0])]
+    view = reader.read(c, 0, "own")
+    if slots[0] >= 0:
+        want = lateral_input(view.depth, view.z_ee, view.analysis["mask"], view.rows, view.cols, view.prob,
+                             view.analysis["left"].pixel, "left", inp)
+        np.testing.assert_array_equal(x[slots[0]], want)
+    _, y0, _, slots0 = ab.windows(reader, f"{tiny_dataset}:1:3", inp, labelled=False)
+    assert (y0 == -1).all() and np.array_equal(slots0, slots)
+    pred = ab.predict(lambda t: torch.zeros(len(t), 5), x, slots)       # every window read real_corner
+    assert (pred[slots < 0] == 4).all() and (pred[slots >= 0] == 0).all()
+    ref, new = {("t", 0): [5, 10], ("t", 1): [5, 10]}, {("t", 0): [6, 10], ("t", 1): [5, 10]}
+    assert ab.difference(ref, new, 400) == pytest.approx((5.0, 0.0, 10.0))
+
+
 def test_paired_difference_resamples_whole_configurations(load_script):
     la = load_script("scripts/lateral_accuracy.py")
     ref, other = {0: [5, 10], 1: [5, 10]}, {0: [6, 10], 1: [5, 10]}

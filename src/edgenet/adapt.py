@@ -1,0 +1,45 @@
+"""Test-time batch-norm adaptation (AdaBN, Li et al. 2016): a trained net's BatchNorm statistics
+re-estimated on unlabelled inputs of a new domain (frames of a cloth it was not trained on), with
+no labels and no gradient step. Works on the PyTorch module; an exported ONNX has its BatchNorms
+folded into the convolutions, so adapt first, then export."""
+from __future__ import annotations
+
+import copy
+from typing import Iterable
+
+import torch
+from torch import nn
+
+
+def batchnorms(net: nn.Module) -> list[nn.modules.batchnorm._BatchNorm]:
+    return [m for m in net.modules() if isinstance(m, nn.modules.batchnorm._BatchNorm)]
+
+
+@torch.no_grad()
+def adapt_batchnorm(net: nn.Module, batches: Iterable[torch.Tensor]) -> nn.Module:
+    """A copy of net (eval mode) whose BatchNorm running mean and variance are the cumulative
+    average over `batches` (each (N, C, ...) input tensor), everything else unchanged.
+
+    As in AdaBN, the pass runs the BatchNorm layers in training mode (each normalises with its
+    batch's statistics) and every other layer in eval mode (dropout off)."""
+    out = copy.deepcopy(net).eval()
+    bns = batchnorms(out)
+    if not bns:
+        raise ValueError(f"{type(net).__name__} has no BatchNorm layer to adapt")
+    for m in bns:
+        m.reset_running_stats()
+        m.momentum = None          # cumulative moving average: every batch weighs by its count
+        m.train()
+    n = 0
+    for x in batches:
+        if not isinstance(x, torch.Tensor) or x.ndim < 2 or x.numel() // max(x.shape[1], 1) < 2:
+            # a BatchNorm in training mode needs two values per channel: N >= 2, or an image
+            raise ValueError(f"adaptation batches must be (N, C, ...) tensors with at least 2 values per "
+                             f"channel (N >= 2 or an image), got {getattr(x, 'shape', type(x).__name__)}")
+        out(x)
+        n += len(x)
+    if n == 0:
+        raise ValueError("no adaptation inputs: nothing to estimate the BatchNorm statistics from")
+    for m in bns:
+        m.eval()
+    return out
