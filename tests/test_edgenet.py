@@ -139,6 +139,35 @@ def test_adapt_batchnorm_reestimates_only_the_statistics_on_the_new_inputs():
     assert torch.allclose(one[1].running_mean, conv(x[:1]).mean((0, 2, 3)), atol=1e-5)
 
 
+def test_em_priors_recovers_a_shifted_class_prior_without_labels():
+    """Two 1-D Gaussian classes, a classifier exact under priors (0.5, 0.5); inputs drawn at (0.9, 0.1)
+    give back about (0.9, 0.1), inputs drawn at the source priors give those back."""
+    from edgenet.adapt import em_priors, reweight
+
+    rng = np.random.default_rng(0)
+
+    def draw(prior, n=4000):
+        y = rng.random(n) < prior[1]
+        x = rng.normal(np.where(y, 1.0, -1.0), 1.0)
+        l0, l1 = np.exp(-(x + 1) ** 2 / 2), np.exp(-(x - 1) ** 2 / 2)
+        return np.stack([l0, l1], 1) / (l0 + l1)[:, None], y
+
+    src = np.array([0.5, 0.5])
+    p, y = draw((0.9, 0.1))
+    t, it = em_priors(p, src)
+    assert abs(t[0] - 0.9) < 0.03 and 1 < it < 1000
+    q = reweight(p, src, t)
+    assert np.allclose(q.sum(1), 1) and (q.argmax(1) == y).mean() > (p.argmax(1) == y).mean()
+    t2, _ = em_priors(draw((0.5, 0.5))[0], src)
+    assert abs(t2[0] - 0.5) < 0.03
+    with pytest.raises(ValueError, match="source priors"):
+        em_priors(p, np.array([1.0, 0.0]))
+    with pytest.raises(ValueError, match="expected probs"):
+        em_priors(p, np.array([0.2, 0.3, 0.5]))
+    with pytest.raises(ValueError, match="sum to 1"):
+        em_priors(p * 2, src)
+
+
 def test_table3_counts_and_bootstraps_by_configuration():
     from edgenet.evaluation import configuration_bootstrap, configuration_counts
 

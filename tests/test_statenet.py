@@ -396,8 +396,8 @@ def test_arms_pool_their_members_and_compare_accuracies(load_script):
     assert la.rate_difference(pair, pair, 50)[:3] == (0.0, 0.0, 0.0)
 
 
-def test_adabn_states_reads_the_planners_windows_and_no_state_of_the_adaptation_frames(tiny_dataset, load_script):
-    """scripts/adabn_states.py: windows are lateral_input's on the own model's edges, one row per
+def test_adapt_states_reads_the_planners_windows_and_no_state_of_the_adaptation_frames(tiny_dataset, load_script):
+    """scripts/adapt_states.py: windows are lateral_input's on the own model's edges, one row per
     lateral point (slot -1 where the analysis found none, scored as read unknown); labelled=False
     returns no states. The difference of two arms is of accuracies over configurations (hand-counted)."""
     import torch
@@ -405,7 +405,7 @@ def test_adabn_states_reads_the_planners_windows_and_no_state_of_the_adaptation_
     from clothsim.dataset import Dataset
     from unfolding.views import ViewReader
 
-    ab = load_script("scripts/adabn_states.py")
+    ab = load_script("scripts/adapt_states.py")
     inp = dict(CFG, close_px=2, tie_px=1.0, min_cloth_px=20)
     reader = ViewReader(own="models/own.onnx")
     x, y, cfgs, slots = ab.windows(reader, f"{tiny_dataset}:1:3", inp, labelled=True)

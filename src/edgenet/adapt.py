@@ -43,3 +43,36 @@ def adapt_batchnorm(net: nn.Module, batches: Iterable[torch.Tensor]) -> nn.Modul
     for m in bns:
         m.eval()
     return out
+
+
+def em_priors(probs, source, *, tol: float = 1e-6, max_iter: int = 1000):
+    """(target priors (K,), iterations): the class priors of unlabelled inputs whose classifier
+    probabilities are probs (N, K), the classifier's own priors being source (K,), by EM (Saerens,
+    Latinne and Decaestecker 2002): posteriors reweighted by target / source, target = their mean,
+    repeated until it moves by less than tol. Corrects a classifier for a change in how often each
+    class occurs, with no labels."""
+    import numpy as np
+
+    p = np.asarray(probs, float)
+    s = np.asarray(source, float)
+    if p.ndim != 2 or len(p) == 0 or s.shape != (p.shape[1],):
+        raise ValueError(f"em_priors: expected probs (N >= 1, K) and source (K,), got {p.shape} and {s.shape}")
+    if not np.isfinite(p).all() or (p < 0).any() or not np.allclose(p.sum(1), 1, atol=1e-3):
+        raise ValueError("em_priors: probs must be finite, non-negative rows that sum to 1")
+    if (s <= 0).any() or abs(s.sum() - 1) > 1e-3:
+        raise ValueError(f"em_priors: source priors must be positive and sum to 1, got {s.tolist()}")
+    t = s.copy()
+    for it in range(1, int(max_iter) + 1):
+        new = reweight(p, s, t).mean(0)
+        if np.abs(new - t).max() < tol:
+            return new, it
+        t = new
+    return t, int(max_iter)
+
+
+def reweight(probs, source, target):
+    """probs (N, K) read under other class priors: p(y|x) target(y) / source(y), renormalised."""
+    import numpy as np
+
+    q = np.asarray(probs, float) * (np.asarray(target, float) / np.asarray(source, float))
+    return q / np.maximum(q.sum(1, keepdims=True), 1e-300)

@@ -1,22 +1,24 @@
-"""Test-time batch-norm adaptation (AdaBN) of the corner-state classifier, scored on stored views.
+"""Test-time adaptation of the corner-state classifier to a new cloth, scored on stored views.
 
 Each checkpoint (train.py model=corner_state) is adapted on the lateral windows of one set of frames
-(edgenet.adapt.adapt_batchnorm: its BatchNorm statistics re-estimated, nothing else), and scored,
-adapted and as it was, on the lateral points of another set, both in PyTorch on the same windows.
+and scored, adapted and as it was, on the lateral points of another set, both in PyTorch on the same
+windows. --method adabn (default): its BatchNorm statistics re-estimated on the adaptation windows
+(edgenet.adapt.adapt_batchnorm, nothing else changes). --method prior: its class priors re-estimated
+on them by EM (edgenet.adapt.em_priors), the source priors being its mean probabilities on the
+--source-set windows, and the scored windows read under those priors (edgenet.adapt.reweight).
 The windows are the planner's: the own edge model's edges (--own) and corners.analyse with the
-presenting hand's pixel (unfolding.views.ViewReader). The adaptation frames' labels and states are
-never read: only their depth, Z_EE and gripper pose, as a robot would see a new cloth.
+presenting hand's pixel (unfolding.views.ViewReader). The adaptation and source frames' labels and
+states are never read: only their depth, Z_EE and gripper pose, as a robot would see a new cloth.
 
-    python scripts/adabn_states.py --checkpoint RUN/checkpoints/best-18.ckpt [--checkpoint ...] \\
+    python scripts/adapt_states.py --checkpoint RUN/checkpoints/best-18.ckpt [--checkpoint ...] \\
         --own models/own.onnx --task b data/test30_b_s1000 data/adapt_b_s7100 \\
         [--task soft_a data/soft_train_y2e5_s11:4:8 data/soft_train_y2e5_s11:0:4 ...] \\
-        [--pool soft soft_a soft_b] [--export-dir DIR]
+        [--pool soft soft_a soft_b] [--method prior --source-set data/adapt_train_s7100] [--export-dir DIR]
 
 A set is DATASET or DATASET:a:b (configurations a..b-1). The checkpoints are pooled into one arm
 per side (adapted, unadapted); the difference's 95 % interval resamples whole configurations, since
-the views of one configuration show one hanging shape. --export-dir writes, per task and
-checkpoint, the adapted model as a corner_state ONNX that evaluate.py reads
-(models.corner_state=...).
+the views of one configuration show one hanging shape. --export-dir (adabn only) writes, per task and
+checkpoint, the adapted model as a corner_state ONNX that evaluate.py reads (models.corner_state=...).
 """
 from __future__ import annotations
 
@@ -73,15 +75,23 @@ def windows(reader, spec: str, input_cfg: dict, labelled: bool):
     return x, np.asarray(ys), np.asarray(cs), np.asarray(slots)
 
 
-def predict(net, x, slots, batch: int = 256) -> np.ndarray:
+def probabilities(net, x, batch: int = 256) -> np.ndarray:
     import torch
 
     with torch.no_grad():
-        p = np.concatenate([torch.softmax(net(torch.from_numpy(x[k:k + batch])), 1).numpy()
-                            for k in range(0, len(x), batch)]) if x is not None else np.zeros((0, 5))
+        return np.concatenate([torch.softmax(net(torch.from_numpy(x[k:k + batch])), 1).numpy()
+                               for k in range(0, len(x), batch)]) if x is not None else np.zeros((0, 5))
+
+
+def read(p: np.ndarray, slots) -> np.ndarray:
+    """One state per lateral point: argmax of its window's probabilities, unknown without a window."""
     pred = np.full(len(slots), UNKNOWN)
     pred[slots >= 0] = p[slots[slots >= 0]].argmax(1)
     return pred
+
+
+def predict(net, x, slots, batch: int = 256) -> np.ndarray:
+    return read(probabilities(net, x, batch), slots)
 
 
 def hits(y, pred, cfgs, key) -> dict:
@@ -126,6 +136,11 @@ def main():
                     help="score SCORE's lateral points, adapting on ADAPT's frames (sets: DATASET[:a:b])")
     ap.add_argument("--pool", nargs="+", action="append", default=[], metavar=("NAME", "TASK"),
                     help="also the tasks' lateral points pooled (repeatable)")
+    ap.add_argument("--method", choices=("adabn", "prior"), default="adabn",
+                    help="adabn: BatchNorm statistics; prior: class priors by EM (needs --source-set)")
+    ap.add_argument("--source-set", default=None,
+                    help="with --method prior: the training towel's unlabelled frames whose mean probabilities "
+                         "are the classifier's own priors")
     ap.add_argument("--batch", type=int, default=64, help="adaptation batch (windows)")
     ap.add_argument("--bootstrap", type=int, default=2000)
     ap.add_argument("--export-dir", default=None, help="write each task's adapted models as ONNX here")
@@ -136,9 +151,13 @@ def main():
     for p in a.pool:
         if len(p) < 2 or any(t not in names for t in p[1:]):
             ap.error(f"--pool {' '.join(p)}: expected a name and tasks among {names}")
+    if a.method == "prior" and not a.source_set:
+        ap.error("--method prior needs --source-set (the training towel's unlabelled frames)")
+    if a.method == "prior" and a.export_dir:
+        ap.error("--export-dir writes AdaBN models only (--method adabn)")
     import torch
 
-    from edgenet.adapt import adapt_batchnorm
+    from edgenet.adapt import adapt_batchnorm, em_priors, reweight
     from unfolding.statetrain import export, load_checkpoint
     from unfolding.views import ViewReader
 
@@ -151,6 +170,15 @@ def main():
     reader = ViewReader(own=a.own)
     for k, c in enumerate(a.checkpoint):
         print(f"checkpoint {k} = {c}")
+    source = None
+    if a.method == "prior":
+        xs0, _, _, _ = windows(reader, a.source_set, inp, labelled=False)
+        if xs0 is None:
+            raise SystemExit(f"{a.source_set} has no lateral window for the source priors")
+        source = [probabilities(m.net.eval(), xs0).mean(0) for m in mods]
+        for k, s0 in enumerate(source):
+            print(f"checkpoint {k}: source priors on {a.source_set} ({len(xs0)} windows) "
+                  f"{dict(zip((s[:8] for s in STATE_NAMES), np.round(s0, 3).tolist()))}")
     res = {}
     for name, score, adapt in a.task:
         xs, y, cfgs, slots = windows(reader, score, inp, labelled=True)
@@ -162,8 +190,15 @@ def main():
         M = {"base": np.zeros((5, 5), int), "adapted": np.zeros((5, 5), int)}
         for k, m in enumerate(mods):
             net = m.net.eval()
-            ad = adapt_batchnorm(net, batches)
-            pb, pa = predict(net, xs, slots), predict(ad, xs, slots)
+            if a.method == "adabn":
+                ad = adapt_batchnorm(net, batches)
+                pb, pa = predict(net, xs, slots), predict(ad, xs, slots)
+            else:
+                target, it = em_priors(probabilities(net, xa), source[k])
+                print(f"  checkpoint {k}: priors on {adapt} after {it} EM iterations "
+                      f"{np.round(target, 3).tolist()} (source {np.round(source[k], 3).tolist()})")
+                p = probabilities(net, xs)
+                pb, pa = read(p, slots), read(reweight(p, source[k], target), slots)
             base = merge(base, hits(y, pb, cfgs, name))
             new = merge(new, hits(y, pa, cfgs, name))
             np.add.at(M["base"], (y, pb), 1)
