@@ -32,15 +32,18 @@ def set_frames(spec: str, pp):
     """'DATASET' or 'DATASET:a:b' -> Frames of those configurations."""
     from edgenet.frames import load_frames
 
+    from clothsim.dataset import Dataset
+
     root, *cut = spec.split(":")
-    if cut and len(cut) != 2:
-        raise SystemExit(f"set {spec!r}: expected DATASET or DATASET:a:b")
+    if cut and (len(cut) != 2 or not all(x.isdigit() for x in cut)):
+        raise SystemExit(f"set {spec!r}: expected DATASET or DATASET:a:b (whole numbers a < b)")
+    if cut:
+        a, b, n = int(cut[0]), int(cut[1]), len(Dataset(root))
+        if not 0 <= a < b <= n:
+            raise SystemExit(f"set {spec!r}: configurations {a}:{b} outside 0:{n}")
     fr = load_frames(root, pp, progress=False)
     if cut:
-        a, b = (int(x) for x in cut)
         fr = fr.subset(np.flatnonzero((fr.config >= a) & (fr.config < b)))
-        if not len(fr):
-            raise SystemExit(f"set {spec!r}: no frame in configurations {a}:{b}")
     return fr
 
 
@@ -106,13 +109,22 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if not a.task and not a.validation_task:
         ap.error("give at least one --task or --validation-task")
+    names = [t[0] for t in a.task] + ([a.validation_task[0]] if a.validation_task else [])
+    if len(set(names)) != len(names):
+        ap.error(f"task names must differ, got {names}")
+    for p in a.pool:
+        if len(p) < 2 or any(t not in names for t in p[1:]):
+            ap.error(f"--pool {' '.join(p)}: expected a name and tasks among {names}")
     import torch
 
     from edgenet.adapt import adapt_batchnorm
     from edgenet.export import export_module
     from edgenet.lit import load_checkpoint
 
-    module = load_checkpoint(a.checkpoint)
+    try:
+        module = load_checkpoint(a.checkpoint)
+    except (FileNotFoundError, ValueError) as e:
+        raise SystemExit(f"--checkpoint: {e} (expected an own-model, edge_unet, checkpoint)")
     if module.kind != "edge_unet":
         raise SystemExit(f"{a.checkpoint} is a {module.kind} checkpoint; AdaBN here is for the own model (edge_unet)")
     torch.set_num_threads(2)
@@ -136,8 +148,6 @@ def main(argv=None) -> int:
         res[name] = compare(cfg, base, adapted, frames, name, a.bootstrap)
         report(f"{name} (score {score or 'validation frames'}, adapt on {adapt}, {len(inputs)} frames)", res[name])
     for p in a.pool:
-        if len(p) < 2 or any(t not in res for t in p[1:]):
-            raise SystemExit(f"--pool {' '.join(p)}: expected a name and tasks among {list(res)}")
         report(f"pooled {p[0]} ({', '.join(p[1:])})", pooled([res[t] for t in p[1:]]))
     print(f"exports in {out}")
     return 0

@@ -35,11 +35,11 @@ from clothsim.states import STATE_NAMES, UNKNOWN
 def parse_set(spec: str):
     """'DATASET' or 'DATASET:a:b' -> (root, configuration indices)."""
     root, *cut = spec.split(":")
+    if cut and (len(cut) != 2 or not all(x.isdigit() for x in cut)):
+        raise SystemExit(f"set {spec!r}: expected DATASET or DATASET:a:b (whole numbers a < b)")
     n = len(Dataset(root))
     if not cut:
         return root, list(range(n))
-    if len(cut) != 2:
-        raise SystemExit(f"set {spec!r}: expected DATASET or DATASET:a:b")
     a, b = (int(x) for x in cut)
     if not 0 <= a < b <= n:
         raise SystemExit(f"set {spec!r}: configurations {a}:{b} outside 0:{n}")
@@ -178,7 +178,7 @@ def main():
         source = [probabilities(m.net.eval(), xs0).mean(0) for m in mods]
         for k, s0 in enumerate(source):
             print(f"checkpoint {k}: source priors on {a.source_set} ({len(xs0)} windows) "
-                  f"{dict(zip((s[:8] for s in STATE_NAMES), np.round(s0, 3).tolist()))}")
+                  f"{dict(zip(STATE_NAMES, np.round(s0, 3).tolist()))}")
     res = {}
     for name, score, adapt in a.task:
         xs, y, cfgs, slots = windows(reader, score, inp, labelled=True)
@@ -196,7 +196,7 @@ def main():
             else:
                 target, it = em_priors(probabilities(net, xa), source[k])
                 print(f"  checkpoint {k}: priors on {adapt} after {it} EM iterations "
-                      f"{np.round(target, 3).tolist()} (source {np.round(source[k], 3).tolist()})")
+                      f"{np.round(target, 3).tolist()} (source {np.round(np.asarray(source[k], float), 3).tolist()})")
                 p = probabilities(net, xs)
                 pb, pa = read(p, slots), read(reweight(p, source[k], target), slots)
             base = merge(base, hits(y, pb, cfgs, name))

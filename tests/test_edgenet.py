@@ -114,16 +114,16 @@ def test_adapt_batchnorm_reestimates_only_the_statistics_on_the_new_inputs():
                               torch.nn.Dropout(0.5), torch.nn.BatchNorm2d(3)).eval()
     before = {k: v.clone() for k, v in net.state_dict().items()}
     x = 5 + 2 * torch.randn(8, 2, 6, 6)                  # a "new domain": far from BN's (0, 1) init
-    out = adapt_batchnorm(net, [x[:4], x[4:]])
+    out = adapt_batchnorm(net, [x[:6], x[6:]])           # unequal batches weigh by their size
     for k, v in net.state_dict().items():                # the given net is left as it was
         assert torch.equal(v, before[k]), k
     assert not out.training and not any(m.training for m in out.modules())
+    assert [m.momentum for m in out.modules() if isinstance(m, torch.nn.BatchNorm2d)] == [0.1, 0.1]
     conv, bn = out[0], out[1]
     h = conv(x)
-    halves = torch.stack([h[:4].mean((0, 2, 3)), h[4:].mean((0, 2, 3))])
-    assert torch.allclose(bn.running_mean, halves.mean(0), atol=1e-5)      # cumulative: equal batches
-    vars_ = torch.stack([h[:4].transpose(0, 1).flatten(1).var(1), h[4:].transpose(0, 1).flatten(1).var(1)])
-    assert torch.allclose(bn.running_var, vars_.mean(0), rtol=1e-4)
+    assert torch.allclose(bn.running_mean, h.mean((0, 2, 3)), atol=1e-5)     # the mean over all 8 inputs
+    var = lambda t: t.transpose(0, 1).flatten(1).var(1)
+    assert torch.allclose(bn.running_var, (6 * var(h[:6]) + 2 * var(h[6:])) / 8, rtol=1e-4)
     assert torch.equal(conv.weight, net[0].weight) and torch.equal(bn.weight, net[1].weight)
     # the second BN saw the first one's output with the dropout between them off: about (0, 1)
     y = out[:3](x)
@@ -827,8 +827,10 @@ def test_adabn_edges_adapts_on_the_runtimes_own_inputs_and_exports_what_it_reads
     va, qa = pa.probabilities(depth, float(frames.z_ee[0]), ("own",))
     assert np.array_equal(vb, va) and vb.any()
     assert not np.allclose(qa["own"], qb["own"], atol=1e-4)
-    with pytest.raises(SystemExit, match="no frame"):
-        ab.set_frames(f"{tiny_dataset}:5:7", pp)
+    with pytest.raises(SystemExit, match="outside 0:3"):
+        ab.set_frames(f"{tiny_dataset}:2:7", pp)
+    with pytest.raises(SystemExit, match="whole numbers"):
+        ab.set_frames(f"{tiny_dataset}:2:", pp)
 
 
 def test_compare_table3_pairs_two_runs_over_their_configurations(tmp_path, capsys, load_script):

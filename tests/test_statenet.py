@@ -409,16 +409,29 @@ def test_adapt_states_reads_the_planners_windows_and_no_state_of_the_adaptation_
     inp = dict(CFG, close_px=2, tie_px=1.0, min_cloth_px=20)
     reader = ViewReader(own="models/own.onnx")
     x, y, cfgs, slots = ab.windows(reader, f"{tiny_dataset}:1:3", inp, labelled=True)
-    c = Dataset(tiny_dataset).configuration(1)
-    assert len(y) == 2 * 3 * 2 and set(cfgs.tolist()) == {1, 2}
-    assert y[:2].tolist() == [int(c["left_state"][0]), int(c["right_state"][0])]
-    view = reader.read(c, 0, "own")
-    if slots[0] >= 0:
-        want = lateral_input(view.depth, view.z_ee, view.analysis["mask"], view.rows, view.cols, view.prob,
-                             view.analysis["left"].pixel, "left", inp)
-        np.testing.assert_array_equal(x[slots[0]], want)
+    ds = Dataset(tiny_dataset)
+    assert len(y) == 2 * 3 * 2 and set(cfgs.tolist()) == {1, 2} and (slots >= 0).any()
+    c = ds.configuration(1)
+    assert y[:6].tolist() == [int(c[f"{s}_state"][v]) for v in range(3) for s in ("left", "right")]
+    j = int(np.flatnonzero(slots >= 0)[0])           # row j: configuration 1 or 2, view j // 2, side j % 2
+    cj = ds.configuration(int(cfgs[j]))
+    v, side = (j % 6) // 2, ("left", "right")[j % 2]
+    view = reader.read(cj, v, "own")
+    want = lateral_input(view.depth, view.z_ee, view.analysis["mask"], view.rows, view.cols, view.prob,
+                         view.analysis[side].pixel, side, inp)
+    np.testing.assert_array_equal(x[slots[j]], want)
+
+    class NoStates(Dataset):      # the adaptation frames as a robot has them: no ground truth at all
+        def configuration(self, i):
+            return {k: v for k, v in super().configuration(i).items() if not k.endswith("_state")}
+
+    ab.Dataset = NoStates
     _, y0, _, slots0 = ab.windows(reader, f"{tiny_dataset}:1:3", inp, labelled=False)
     assert (y0 == -1).all() and np.array_equal(slots0, slots)
+    with pytest.raises(KeyError):
+        ab.windows(reader, f"{tiny_dataset}:1:3", inp, labelled=True)
+    with pytest.raises(SystemExit, match="whole numbers"):
+        ab.parse_set(f"{tiny_dataset}:1:x")
     pred = ab.predict(lambda t: torch.zeros(len(t), 5), x, slots)       # every window read real_corner
     assert (pred[slots < 0] == 4).all() and (pred[slots >= 0] == 0).all()
     ref, new = {("t", 0): [5, 10], ("t", 1): [5, 10]}, {("t", 0): [6, 10], ("t", 1): [5, 10]}

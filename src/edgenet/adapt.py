@@ -17,30 +17,46 @@ def batchnorms(net: nn.Module) -> list[nn.modules.batchnorm._BatchNorm]:
 
 @torch.no_grad()
 def adapt_batchnorm(net: nn.Module, batches: Iterable[torch.Tensor]) -> nn.Module:
-    """A copy of net (eval mode) whose BatchNorm running mean and variance are the cumulative
-    average over `batches` (each (N, C, ...) input tensor), everything else unchanged.
+    """A copy of net (eval mode) whose BatchNorm running mean and variance are re-estimated over
+    `batches` (each an (N, C, ...) input tensor), everything else unchanged.
 
     As in AdaBN, the pass runs the BatchNorm layers in training mode (each normalises with its
-    batch's statistics) and every other layer in eval mode (dropout off)."""
+    batch's statistics) and every other layer in eval mode (dropout off). Each layer's estimate is
+    the average of its batches' means and (unbiased) variances weighted by their values per
+    channel (N x H x W), so batches of unequal size or images of unequal area count by their size."""
     out = copy.deepcopy(net).eval()
     bns = batchnorms(out)
     if not bns:
         raise ValueError(f"{type(net).__name__} has no BatchNorm layer to adapt")
+    momenta = [m.momentum for m in bns]
+    seen = {}
+    hooks = []
     for m in bns:
         m.reset_running_stats()
-        m.momentum = None          # cumulative moving average: every batch weighs by its count
         m.train()
+
+        def weigh(mod, args):
+            # running <- (1 - w) running + w batch, w = this batch's share of the values so far
+            k = args[0].numel() // args[0].shape[1]
+            seen[mod] = seen.get(mod, 0) + k
+            mod.momentum = k / seen[mod]
+        hooks.append(m.register_forward_pre_hook(weigh))
     n = 0
-    for x in batches:
-        if not isinstance(x, torch.Tensor) or x.ndim < 2 or x.numel() // max(x.shape[1], 1) < 2:
-            # a BatchNorm in training mode needs two values per channel: N >= 2, or an image
-            raise ValueError(f"adaptation batches must be (N, C, ...) tensors with at least 2 values per "
-                             f"channel (N >= 2 or an image), got {getattr(x, 'shape', type(x).__name__)}")
-        out(x)
-        n += len(x)
+    try:
+        for x in batches:
+            if not isinstance(x, torch.Tensor) or x.ndim < 2 or x.numel() // max(x.shape[1], 1) < 2:
+                # a BatchNorm in training mode needs two values per channel: N >= 2, or an image
+                raise ValueError(f"adaptation batches must be (N, C, ...) tensors with at least 2 values per "
+                                 f"channel (N >= 2 or an image), got {getattr(x, 'shape', type(x).__name__)}")
+            out(x)
+            n += len(x)
+    finally:
+        for h in hooks:
+            h.remove()
     if n == 0:
         raise ValueError("no adaptation inputs: nothing to estimate the BatchNorm statistics from")
-    for m in bns:
+    for m, mo in zip(bns, momenta):
+        m.momentum = mo
         m.eval()
     return out
 
