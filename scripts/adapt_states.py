@@ -16,7 +16,8 @@ states are never read: only their depth, Z_EE and gripper pose, as a robot would
         [--pool soft soft_a soft_b] [--method prior --source-set data/adapt_train_s7100] [--export-dir DIR]
 
 A set is DATASET or DATASET:a:b (configurations a..b-1). The checkpoints are pooled into one arm
-per side (adapted, unadapted); the difference's 95 % interval resamples whole configurations, since
+per side (adapted, unadapted); the difference's 95 % interval resamples whole configurations
+(edgenet.evaluation.accuracy_difference), since
 the views of one configuration show one hanging shape. --export-dir (adabn only) writes, per task and
 checkpoint, the adapted model as a corner_state ONNX that evaluate.py reads (models.corner_state=...).
 """
@@ -30,6 +31,7 @@ import numpy as np
 import unfolding  # noqa: F401  (import before clothsim)
 from clothsim.dataset import Dataset
 from clothsim.states import STATE_NAMES, UNKNOWN
+from edgenet.evaluation import accuracy_difference
 
 
 def parse_set(spec: str):
@@ -100,17 +102,6 @@ def hits(y, pred, cfgs, key) -> dict:
         m = cfgs == c
         out[(key, int(c))] = [int((y[m] == pred[m]).sum()), int(m.sum())]
     return out
-
-
-def difference(ref: dict, new: dict, n: int, seed: int = 0):
-    """(new - ref in points, 2.5 %, 97.5 %): the arms' accuracies, resampling whole configurations."""
-    keys = sorted(ref)
-    a = np.array([ref[k] for k in keys], float)
-    b = np.array([new[k] for k in keys], float)
-    diff = lambda k: 100 * (b[k, 0].sum() / b[k, 1].sum() - a[k, 0].sum() / a[k, 1].sum())
-    rng = np.random.default_rng(seed)
-    boot = [diff(rng.integers(0, len(keys), len(keys))) for _ in range(int(n))]
-    return diff(np.arange(len(keys))), *np.percentile(boot, [2.5, 97.5])
 
 
 def merge(*ds) -> dict:
@@ -213,7 +204,7 @@ def main():
                     m.net = saved
                 print(f"  wrote {out}")
         res[name] = (base, new)
-        d, lo, hi = difference(base, new, a.bootstrap)
+        d, lo, hi, _ = accuracy_difference(base, new, a.bootstrap)
         print(f"\n== {name}: score {score} ({len(y)} lateral points x {len(mods)} "
               f"checkpoints), adapt on {adapt} ({len(xa)} windows)")
         print(f"  unadapted {rate(base)}   adapted {rate(new)}   difference {d:+.1f} [{lo:+.1f}, {hi:+.1f}] points")
@@ -222,7 +213,7 @@ def main():
     for p in a.pool:
         base = merge(*(res[t][0] for t in p[1:]))
         new = merge(*(res[t][1] for t in p[1:]))
-        d, lo, hi = difference(base, new, a.bootstrap)
+        d, lo, hi, _ = accuracy_difference(base, new, a.bootstrap)
         print(f"\n== pooled {p[0]} ({', '.join(p[1:])})")
         print(f"  unadapted {rate(base)}   adapted {rate(new)}   difference {d:+.1f} [{lo:+.1f}, {hi:+.1f}] points")
 

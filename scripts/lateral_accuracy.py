@@ -32,6 +32,7 @@ import numpy as np
 import unfolding  # noqa: F401  (import before clothsim)
 from clothsim.dataset import Dataset
 from clothsim.states import STATE_NAMES
+from edgenet.evaluation import accuracy_difference
 
 
 def count(M, hits, key: str, config: int, true: int, pred: int):
@@ -160,16 +161,9 @@ def arm_hits(hits: dict, keys) -> dict:
     return out
 
 
-def rate_difference(ref: dict, other: dict, n: int, seed: int = 0):
-    """As paired_difference, for counts whose totals may differ (arms of unequal size): the
-    difference of the two accuracies, resampling whole configurations."""
-    cfgs = sorted(ref)
-    a = np.array([ref[c] for c in cfgs], float)
-    b = np.array([other[c] for c in cfgs], float)
-    diff = lambda k: 100 * (b[k, 0].sum() / b[k, 1].sum() - a[k, 0].sum() / a[k, 1].sum())
-    rng = np.random.default_rng(seed)
-    boot = [diff(rng.integers(0, len(cfgs), len(cfgs))) for _ in range(int(n))]
-    return diff(np.arange(len(cfgs))), *np.percentile(boot, [2.5, 97.5]), len(cfgs)
+# As paired_difference, for counts whose totals may differ (arms of unequal size): the difference of the
+# two accuracies, resampling whole configurations
+rate_difference = accuracy_difference
 
 
 def print_arms(arms: dict, hits: dict, bootstrap: int):

@@ -394,12 +394,14 @@ def test_arms_pool_their_members_and_compare_accuracies(load_script):
     assert n == 2 and d == pytest.approx(100 * (18 / 20 - 26 / 40))  # 90 % - 65 %
     assert lo <= d <= hi
     assert la.rate_difference(pair, pair, 50)[:3] == (0.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="same units"):
+        la.rate_difference(pair, {0: [1, 2]}, 10)
 
 
 def test_adapt_states_reads_the_planners_windows_and_no_state_of_the_adaptation_frames(tiny_dataset, load_script):
     """scripts/adapt_states.py: windows are lateral_input's on the own model's edges, one row per
     lateral point (slot -1 where the analysis found none, scored as read unknown); labelled=False
-    returns no states. The difference of two arms is of accuracies over configurations (hand-counted)."""
+    reads no states."""
     import torch
 
     from clothsim.dataset import Dataset
@@ -434,8 +436,6 @@ def test_adapt_states_reads_the_planners_windows_and_no_state_of_the_adaptation_
         ab.parse_set(f"{tiny_dataset}:1:x")
     pred = ab.predict(lambda t: torch.zeros(len(t), 5), x, slots)       # every window read real_corner
     assert (pred[slots < 0] == 4).all() and (pred[slots >= 0] == 0).all()
-    ref, new = {("t", 0): [5, 10], ("t", 1): [5, 10]}, {("t", 0): [6, 10], ("t", 1): [5, 10]}
-    assert ab.difference(ref, new, 400) == pytest.approx((5.0, 0.0, 10.0))
 
 
 def test_paired_difference_resamples_whole_configurations(load_script):

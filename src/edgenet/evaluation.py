@@ -131,6 +131,22 @@ def configuration_bootstrap(counts: dict, resamples: int, seed: int, level: floa
     return out, diffs
 
 
+def accuracy_difference(ref: dict, other: dict, resamples: int, seed: int = 0):
+    """(other - ref in accuracy points, 2.5 %, 97.5 %, units) from {unit: [right, total]} counts of
+    two readings of the same units (configurations): the difference of the two pooled accuracies,
+    with a percentile interval over units drawn with replacement, the same draws for both, so
+    arms whose totals differ (several seeds' runs against one) compare."""
+    keys = sorted(ref)
+    if not keys or set(keys) != set(other):
+        raise ValueError(f"accuracy_difference: both readings need the same units, got {len(ref)} and {len(other)}")
+    a = np.array([ref[k] for k in keys], float)
+    b = np.array([other[k] for k in keys], float)
+    diff = lambda k: 100 * (b[k, 0].sum() / b[k, 1].sum() - a[k, 0].sum() / a[k, 1].sum())
+    rng = np.random.default_rng(seed)
+    boot = [diff(rng.integers(0, len(keys), len(keys))) for _ in range(int(resamples))]
+    return diff(np.arange(len(keys))), *np.percentile(boot, [2.5, 97.5]), len(keys)
+
+
 def beta_curve(per_frame, betas, threshold: float, truth: str = "labels") -> np.ndarray:
     acc = []
     for b in betas:
