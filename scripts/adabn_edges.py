@@ -29,22 +29,16 @@ from edgenet.evaluation import (configuration_bootstrap, configuration_counts, f
 
 
 def set_frames(spec: str, pp):
-    """'DATASET' or 'DATASET:a:b' -> Frames of those configurations."""
+    """'DATASET' or 'DATASET:a:b' -> Frames of those configurations; a bad spec ends the script."""
+    from clothsim.dataset import configuration_range
     from edgenet.frames import load_frames
 
-    from clothsim.dataset import Dataset
-
-    root, *cut = spec.split(":")
-    if cut and (len(cut) != 2 or not all(x.isdigit() for x in cut)):
-        raise SystemExit(f"set {spec!r}: expected DATASET or DATASET:a:b (whole numbers a < b)")
-    if cut:
-        a, b, n = int(cut[0]), int(cut[1]), len(Dataset(root))
-        if not 0 <= a < b <= n:
-            raise SystemExit(f"set {spec!r}: configurations {a}:{b} outside 0:{n}")
+    try:
+        root, idx = configuration_range(spec)
+    except ValueError as e:
+        raise SystemExit(str(e)) from None
     fr = load_frames(root, pp, progress=False)
-    if cut:
-        fr = fr.subset(np.flatnonzero((fr.config >= a) & (fr.config < b)))
-    return fr
+    return fr.subset(np.flatnonzero(np.isin(fr.config, idx)))
 
 
 def own_inputs(onnx_path, frames, cfg):

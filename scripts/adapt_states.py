@@ -29,23 +29,17 @@ from pathlib import Path
 import numpy as np
 
 import unfolding  # noqa: F401  (import before clothsim)
-from clothsim.dataset import Dataset
+from clothsim.dataset import Dataset, configuration_range
 from clothsim.states import STATE_NAMES, UNKNOWN
 from edgenet.evaluation import accuracy_difference
 
 
 def parse_set(spec: str):
-    """'DATASET' or 'DATASET:a:b' -> (root, configuration indices)."""
-    root, *cut = spec.split(":")
-    if cut and (len(cut) != 2 or not all(x.isdigit() for x in cut)):
-        raise SystemExit(f"set {spec!r}: expected DATASET or DATASET:a:b (whole numbers a < b)")
-    n = len(Dataset(root))
-    if not cut:
-        return root, list(range(n))
-    a, b = (int(x) for x in cut)
-    if not 0 <= a < b <= n:
-        raise SystemExit(f"set {spec!r}: configurations {a}:{b} outside 0:{n}")
-    return root, list(range(a, b))
+    """'DATASET' or 'DATASET:a:b' -> (root, configuration indices); a bad spec ends the script."""
+    try:
+        return configuration_range(spec)
+    except ValueError as e:
+        raise SystemExit(str(e)) from None
 
 
 def windows(reader, spec: str, input_cfg: dict, labelled: bool):
@@ -161,9 +155,17 @@ def main():
     reader = ViewReader(own=a.own)
     for k, c in enumerate(a.checkpoint):
         print(f"checkpoint {k} = {c}")
+    unlabelled = {}
+
+    def adaptation_windows(spec):
+        # a set that is both the source and an adaptation set (or adapts several tasks) is read once
+        if spec not in unlabelled:
+            unlabelled[spec] = windows(reader, spec, inp, labelled=False)[0]
+        return unlabelled[spec]
+
     source = None
     if a.method == "prior":
-        xs0, _, _, _ = windows(reader, a.source_set, inp, labelled=False)
+        xs0 = adaptation_windows(a.source_set)
         if xs0 is None:
             raise SystemExit(f"{a.source_set} has no lateral window for the source priors")
         source = [probabilities(m.net.eval(), xs0).mean(0) for m in mods]
@@ -173,16 +175,15 @@ def main():
     res = {}
     for name, score, adapt in a.task:
         xs, y, cfgs, slots = windows(reader, score, inp, labelled=True)
-        xa, _, _, _ = windows(reader, adapt, inp, labelled=False)
+        xa = adaptation_windows(adapt)
         if xa is None:
             raise SystemExit(f"task {name}: {adapt} has no lateral window to adapt on")
-        batches = [torch.from_numpy(xa[k:k + a.batch]) for k in range(0, len(xa), a.batch)]
         base, new = {}, {}
         M = {"base": np.zeros((5, 5), int), "adapted": np.zeros((5, 5), int)}
         for k, m in enumerate(mods):
             net = m.net.eval()
             if a.method == "adabn":
-                ad = adapt_batchnorm(net, batches)
+                ad = adapt_batchnorm(net, (torch.from_numpy(xa[j:j + a.batch]) for j in range(0, len(xa), a.batch)))
                 pb, pa = predict(net, xs, slots), predict(ad, xs, slots)
             else:
                 target, it = em_priors(probabilities(net, xa), source[k])

@@ -7,6 +7,7 @@ from __future__ import annotations
 import copy
 from typing import Iterable
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -67,8 +68,6 @@ def em_priors(probs, source, *, tol: float = 1e-6, max_iter: int = 1000):
     Latinne and Decaestecker 2002): posteriors reweighted by target / source, target = their mean,
     repeated until it moves by less than tol. Corrects a classifier for a change in how often each
     class occurs, with no labels."""
-    import numpy as np
-
     p = np.asarray(probs, float)
     s = np.asarray(source, float)
     if p.ndim != 2 or len(p) == 0 or s.shape != (p.shape[1],):
@@ -88,7 +87,5 @@ def em_priors(probs, source, *, tol: float = 1e-6, max_iter: int = 1000):
 
 def reweight(probs, source, target):
     """probs (N, K) read under other class priors: p(y|x) target(y) / source(y), renormalised."""
-    import numpy as np
-
     q = np.asarray(probs, float) * (np.asarray(target, float) / np.asarray(source, float))
     return q / np.maximum(q.sum(1, keepdims=True), 1e-300)
