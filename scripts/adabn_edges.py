@@ -30,7 +30,7 @@ from edgenet.evaluation import (configuration_bootstrap, configuration_counts, f
 
 def set_frames(spec: str, pp):
     """'DATASET' or 'DATASET:a:b' -> Frames of those configurations; a bad spec ends the script."""
-    from clothsim.dataset import configuration_range
+    from edgenet.evaluation import configuration_range
     from edgenet.frames import load_frames
 
     try:

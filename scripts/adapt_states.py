@@ -29,9 +29,9 @@ from pathlib import Path
 import numpy as np
 
 import unfolding  # noqa: F401  (import before clothsim)
-from clothsim.dataset import Dataset, configuration_range
+from clothsim.dataset import Dataset
 from clothsim.states import STATE_NAMES, UNKNOWN
-from edgenet.evaluation import accuracy_difference
+from edgenet.evaluation import accuracy_difference, configuration_range
 
 
 def parse_set(spec: str):

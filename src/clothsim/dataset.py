@@ -168,21 +168,6 @@ def distinct_configurations(parts) -> np.ndarray:
     return np.concatenate(out) if out else np.zeros(0, np.int64)
 
 
-def configuration_range(spec: str) -> tuple[str, list[int]]:
-    """'DATASET' or 'DATASET:a:b' (configurations a..b-1) -> (root, configuration indices), the
-    form the scripts take a part of a dataset in."""
-    root, *cut = spec.split(":")
-    if cut and (len(cut) != 2 or not all(x.isdigit() for x in cut)):
-        raise ValueError(f"set {spec!r}: expected DATASET or DATASET:a:b (whole numbers a < b)")
-    n = len(Dataset(root))
-    if not cut:
-        return root, list(range(n))
-    a, b = (int(x) for x in cut)
-    if not 0 <= a < b <= n:
-        raise ValueError(f"set {spec!r}: configurations {a}:{b} outside 0:{n}")
-    return root, list(range(a, b))
-
-
 class Dataset:
     """Read access to a generated dataset directory, frame by frame."""
 

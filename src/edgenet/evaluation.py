@@ -171,6 +171,24 @@ def dataset_seeds(root) -> set[int]:
     return seeds
 
 
+def configuration_range(spec: str) -> tuple[str, list[int]]:
+    """'DATASET' or 'DATASET:a:b' (configurations a..b-1) -> (root, configuration indices), the
+    form the scripts take a part of a dataset in. It lives here, not in clothsim, because every
+    clothsim module is part of the closed-loop attempts' cache fingerprint (unfolding.episodes)."""
+    from clothsim.dataset import Dataset
+
+    root, *cut = spec.split(":")
+    if cut and (len(cut) != 2 or not all(x.isdigit() for x in cut)):
+        raise ValueError(f"set {spec!r}: expected DATASET or DATASET:a:b (whole numbers a < b)")
+    n = len(Dataset(root))
+    if not cut:
+        return root, list(range(n))
+    a, b = (int(x) for x in cut)
+    if not 0 <= a < b <= n:
+        raise ValueError(f"set {spec!r}: configurations {a}:{b} outside 0:{n}")
+    return root, list(range(a, b))
+
+
 def ensure_test_dataset(cfg, cloth_key: str):
     from pathlib import Path
 
