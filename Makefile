@@ -166,7 +166,8 @@ train-scale: train-scale-local train-scale-own train-scale-own-seed1 train-scale
 	$(MAKE) export-own-pair
 
 # Seed 003 Table 3 on cloths a-d (test frames generated on first use) + accuracy vs beta.
-EVAL_MODELS ?= models.local=outputs/runs/local_patch_scale/model.onnx models.own=outputs/runs/edge_unet_pair/model.onnx
+# (configs/models/runs.yaml names make models' outputs; EVAL_MODELS='models.own=...' picks others)
+EVAL_MODELS ?=
 evaluate: $(STAMP)
 	$(PY) evaluate.py $(EVAL_MODELS) stages=[table3]
 
@@ -208,7 +209,7 @@ bench-perception: $(STAMP)
 
 # the controller's decision per frame, split by stage (edges, corner analysis, windows, corner nets)
 bench-controller: $(STAMP)
-	$(PY) benchmarks/controller.py
+	$(PY) benchmarks/controller.py --threads 2
 
 # Random / Hough forests (issue 5): training time per tree against scikit-learn, inference time
 # per frame, peak RAM; writes docs/bench_forests.txt (BENCH_FORESTS=--quick for a short run).
