@@ -54,7 +54,8 @@ def test_cli_unknown_cloth_is_rejected(tmp_path):
     p = subprocess.run([sys.executable, "-m", "clothsim.generate", "cloth=towel9", f"out={tmp_path}/ds"],
                        capture_output=True, text=True, timeout=120)
     assert p.returncode != 0
-    assert "towel9" in p.stderr
+    assert "Could not find 'cloth/towel9'" in p.stderr, p.stderr
+    assert not (tmp_path / "ds").exists()  # nothing was simulated or written
 
 
 def test_randomised_physics_stays_within_ten_percent(full_cfg):

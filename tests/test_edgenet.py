@@ -312,13 +312,14 @@ def test_extra_dirs_train_only_and_keep_the_validation_split(tiny_dataset, tmp_p
 
 
 def test_unknown_config_key_is_an_error(tiny_dataset, tmp_path):
-    from hydra.errors import ConfigCompositionException
+    from hydra.errors import ConfigCompositionException, InstantiationException
 
     from edgenet.training import run
 
     with pytest.raises(ConfigCompositionException):
         _train_cfg(tiny_dataset, tmp_path, "model.net.bogus=1")
-    with pytest.raises(Exception, match="bogus"):
+    # hydra wraps the model's KeyError; its message names the key and the builder
+    with pytest.raises(InstantiationException, match=r"model\.net: bad arguments for edge_unet: .*'bogus'"):
         run(_train_cfg(tiny_dataset, tmp_path, "+model.net.bogus=1", "debug=fast", "logger=[]"))
 
 
@@ -518,11 +519,14 @@ def test_relief_scales_depth_offsets_by_the_zoom_factor(tiny_dataset):
     assert np.ptp(ratio) < 1e-5 and 0.6 <= ratio[0] <= 1.25 and abs(ratio[0] - 1.0) > 1e-6
     xs, ys = CropBatches(fr, pp, 64, 3, 1, 0, True, scale=(0.6, 1.25), relief=True)[0]
     xo, _ = CropBatches(fr, pp, 64, 3, 1, 0, True, scale=(0.6, 1.25))[0]
+    banded = 0
     for i in range(3):
         band = (xo[i, 0] != pp.background) & (xo[i, 0].abs() > 1e-3) & (xo[i, 0].abs() < 0.75)
         if band.any():
             r = (xs[i, 0][band] / xo[i, 0][band]).numpy()
             assert np.ptp(r) < 1e-5 and 0.6 <= r[0] <= 1.25
+            banded += 1
+    assert banded >= 1
     # the edge channel is Canny re-run on the scaled relief, and the labels lie on it
     np.testing.assert_array_equal(xs[:, 1].numpy() > 0, ys.numpy() > 0)
 
@@ -641,6 +645,23 @@ def test_weight_average_is_validated_chosen_and_exported(tiny_dataset, tmp_path,
     # fine-tuning from an averaged checkpoint into a model without an average, and back
     run(_train_cfg(tiny_dataset, tmp_path / "ft", "model=edge_unet",
                    *_short(f"init_from={out / 'checkpoints' / 'last.ckpt'}")))
+    import edgenet.training as training
+
+    started = []
+    monkeypatch.setattr(training, "fit", lambda cfg, model, dm: (started.append(model), (None, None, out))[1])
+    run(_train_cfg(tiny_dataset, tmp_path / "ft_a", "model=edge_unet",
+                   *_short(f"init_from={out / 'checkpoints' / 'last.ckpt'}")))
+    assert started[-1].ema_net is None          # the averaged weights start the plain model
+    for k, v in started[-1].net.state_dict().items():
+        torch.testing.assert_close(v, ema[k])
+    plain = load_checkpoint(tmp_path / "ft" / "checkpoints" / "last.ckpt")
+    assert plain.ema_net is None
+    run(_train_cfg(tiny_dataset, tmp_path / "ft_b", "model=edge_unet", "model.ema_decay=0.5",
+                   *_short(f"init_from={tmp_path / 'ft' / 'checkpoints' / 'last.ckpt'}")))
+    back = started[-1]                          # a plain checkpoint starts both the weights and the average
+    for k, v in plain.net.state_dict().items():
+        torch.testing.assert_close(back.net.state_dict()[k], v)
+        torch.testing.assert_close(back.ema_net.state_dict()[k], v)
     with pytest.raises(ValueError, match="ema_decay"):
         EdgeUNetModule(**{**hp, "ema_decay": 1.5})
 

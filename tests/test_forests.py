@@ -86,14 +86,17 @@ def test_same_seed_gives_identical_trees_and_other_seeds_differ():
 def test_thread_count_does_not_change_the_trees():
     import numba
 
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("numba has one thread here: nothing to compare")
     X, img, fr, y, _ = _separable(n=120)
     n = numba.get_num_threads()
     try:
         numba.set_num_threads(1)
         a = Forest.fit(X, img, fr, y, n_classes=2, **SMALL)
+        numba.set_num_threads(2)
+        b = Forest.fit(X, img, fr, y, n_classes=2, **SMALL)
     finally:
         numba.set_num_threads(n)
-    b = Forest.fit(X, img, fr, y, n_classes=2, **SMALL)
     assert all(np.array_equal(a.arrays[k], b.arrays[k]) for k in a.arrays)
 
 
@@ -251,6 +254,12 @@ def test_hough_forest_finds_a_blob_and_its_visibility():
     sq = HoughForest.fit(X, img[tr], fr[tr], vis[tr], positions=pos[tr], spread="squared", regression_p=0.5,
                          **{**SMALL, "trees": 4, "tests": 100, "thresholds": 15})
     assert sq.hyper["spread"] == "squared"
+    p2, pts2, _ = sq.predict(X, img[te], fr[te], bboxes=np.tile([0, 0, S, S], (len(te), 1)), shape=(S, S),
+                             sigma=1.5)
+    err2 = np.linalg.norm(pts2[vis[te]] - pos[te][vis[te]] * S, axis=1)
+    # the squared spread's smaller forest still finds the blob (3 of 109 visible samples get no vote: nan)
+    assert ((p2 > 0.5) == vis[te]).mean() > 0.75
+    assert np.isnan(err2).mean() < 0.1 and np.nanmedian(err2) < 3.5, np.nanmedian(err2)
     with pytest.raises(ValueError, match="spread"):
         HoughForest.fit(X, img[tr], fr[tr], vis[tr], positions=pos[tr], spread="abs", regression_p=0.5, **SMALL)
 

@@ -88,7 +88,7 @@ def test_a_real_blow_up_fails_loudly_and_writes_nothing(tiny_cfg, tmp_path):
 
 def test_other_config_in_same_directory_is_refused(tiny_cfg, tmp_path, caplog):
     G.generate(tiny_cfg("data.configurations=1"), tmp_path / "o", progress=False)
-    with pytest.raises(Exception, match="another config"):
+    with pytest.raises(G.ConfigError, match=r"another config \(differs in: seed\)"):
         G.generate(tiny_cfg("data.configurations=1", "seed=9"), tmp_path / "o", progress=False)
     # A complete dataset is reused only when it was made with the same config: one made in
     # another world (here: another cloth mesh) is refused, naming the key, not silently mixed in.

@@ -238,6 +238,7 @@ def test_locator_trains_exports_and_finds_corners_in_the_frame(tiny_dataset, tmp
         back = to_frame(k[j][ok], lat[side], side, window_size(mask, inp), inp)
         np.testing.assert_allclose(back, c["corner_pixels"][0][[(hc + 1) % 4, (hc + 3) % 4]][ok], atol=1e-3)
         assert c["corner_visible"][0][[(hc + 1) % 4, (hc + 3) % 4]][ok].all()
+    assert np.isfinite(k[:2, :, 0]).any()      # the round trip above checked at least one corner
     # ONNX probabilities equal the Lightning module's
     xt = torch.from_numpy(x.astype(np.float32))
     with torch.no_grad():

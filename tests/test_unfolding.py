@@ -467,13 +467,29 @@ def test_wilson_interval():
         assert wilson(0, n)[1] == 0.0 and wilson(n, n)[2] == 1.0
 
 
-def test_success_plot_draws_rates_at_0_and_100_percent(tmp_path, eval_cfg):
+def test_success_plot_draws_rates_at_0_and_100_percent(tmp_path, eval_cfg, monkeypatch):
+    """Bars at 0 % and 100 % get one-sided error bars that stay inside 0..100 (matplotlib refuses
+    negative ones)."""
+    import matplotlib.axes
+
     from unfolding.report import plot
 
+    bars, draw = [], matplotlib.axes.Axes.bar
+
+    def bar(self, x, height, *a, **k):
+        bars.append((list(height), [list(e) for e in k["yerr"]]))
+        return draw(self, x, height, *a, **k)
+
+    monkeypatch.setattr(matplotlib.axes.Axes, "bar", bar)
     s = {f"{c}/own": {"cloth": c, "method": "own", "attempts": 11, "unfolding": wilson(k, 11),
                       "step_accuracy": wilson(k, 11)} for c, k in (("a", 0), ("b", 11))}
     plot(s, eval_cfg, tmp_path / "u.png")
     assert (tmp_path / "u.png").stat().st_size > 0
+    assert len(bars) == 2                                   # one call per panel
+    for heights, (lo, hi) in bars:
+        assert heights == [0.0, 100.0]
+        assert lo[0] == 0.0 and hi[1] == 0.0 and hi[0] > 0 and lo[1] > 0
+        assert all(e >= 0 for e in lo + hi)
 
 
 def _attempt_record(cloth, seed, unfolded, fp):
@@ -764,9 +780,10 @@ def test_closed_loop_attempt_is_reproducible_and_resumes_from_its_cache(tmp_path
     assert r2[0]["coverage"] == 0.0            # read from the cache, not simulated again
     s = summarise(r2)["train/oracle"]
     assert s["attempts"] == 1 and s["unfolded"] == int(r["unfolded"])
-    for st in r["steps"]:      # the after-Unfold check records what it measured
-        if st["phase"] == "verify" and st["checks"]:
-            assert set(st["checks"]) == {"fill", "physical", "overhang_px", "symmetry", "span_m", "span_symmetry"}
+    # the after-Unfold check's record keeps what it measured (this seed's 8 steps reach one)
+    verify = [st for st in r["steps"] if st["phase"] == "verify"]
+    assert verify and all(set(st["checks"]) == {"fill", "physical", "overhang_px", "symmetry", "span_m",
+                                                 "span_symmetry"} for st in verify)
 
 
 def test_verify_threshold_sweep_counts_false_accepts_and_rejects(tmp_path):
@@ -818,7 +835,6 @@ def test_verify_threshold_sweep_counts_false_accepts_and_rejects(tmp_path):
     assert taper[(0.9, 0.0, 14.0, 0.0)] == (1, 1) and got[(0.9, 0.0, 14.0, 0.0)] == (0, 1)
     # fill 0.85: seed 1's first spread passes (false accept); its second hangs 20 px past a hand
     assert got[(0.85, 0.0, 14.0, 0.0)] == (1, 1)
-    assert got[(0.9, 0.0, 14.0, 0.0)] == (0, 1)
     # seed 1's first step has symmetry 0.8: min_sym 0.9 rejects it; seed 2's note has none: rejected
     assert got[(0.85, 0.0, 14.0, 0.9)] == (0, 2)
     assert got[(0.9, 0.5, 14.0, 0.0)] == (0, 1)      # seed 2 (physical 0.80) passes; seed 1's second fails anyway
@@ -1248,7 +1264,8 @@ def test_after_a_follow_edge_the_policy_spreads_or_releases_to_look_again(world,
         FoldingPolicy(dict(pc, follow=dict(pc["follow"], then="peek")), gamma)
 
 
-def test_a_hidden_reading_along_the_outline_beside_a_backward_one_rotates_or_regrasps_instead(world, eval_cfg):
+def test_a_hidden_reading_along_the_outline_beside_a_backward_one_rotates_or_regrasps_instead(world, eval_cfg,
+                                                                                             monkeypatch):
     """policy.follow.outline_share: a Follow-Edge whose followed edge has at least that share of
     its points on the outline, with the other lateral point read folded backward, gives way to
     outline_instead: Rotates while max_rotations allows, or one regrasp of the lowest point per
@@ -1290,9 +1307,16 @@ def test_a_hidden_reading_along_the_outline_beside_a_backward_one_rotates_or_reg
     assert (d.name, d.phase) in {("grasp", "regrasp"), ("move", "regrasp")} and "regrasp instead" in d.note, d.note
     pol.phase = "analyse"
     assert pol.act(obs, edges).name == "follow_edge"                   # once per attempt
-    if share < 1.0:
-        d = FoldingPolicy(rule(min(share + 0.01, 1.0)), gamma, state_model=States(side)).act(obs, edges)
-        assert d.name == "follow_edge", d.note
+    # a share above the path's: this path lies all on the outline (share 1), so the path's share
+    # is set to 0.4 for the threshold's two sides
+    import unfolding.policy as policy_module
+
+    monkeypatch.setattr(policy_module, "outline_share", lambda path, mask: 0.4)
+    d = FoldingPolicy(rule(0.41), gamma, state_model=States(side)).act(obs, edges)
+    assert d.name == "follow_edge", d.note
+    d = FoldingPolicy(rule(0.4), gamma, state_model=States(side)).act(obs, edges)
+    assert d.name == "rotate", d.note
+    monkeypatch.undo()
     d = FoldingPolicy(rule(0.0), gamma, state_model=States()).act(obs, edges)
     assert d.name == "follow_edge"                                     # the other side is not backward
     for bad in (1.5, -0.1, "all"):

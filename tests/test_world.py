@@ -433,6 +433,7 @@ def test_hidden_turn_counts_what_a_half_turn_shows(tiny_cfg, tmp_path, load_scri
         if p["state"] == "forward_hidden":     # rule 5 saw a layer more than layer_gap behind
             assert p["behind_m"] > gap
         assert p["ray_behind_m"] is None or p["ray_behind_m"] > gap
+    assert any(p["state"] == "forward_hidden" for p in points)    # the branch above ran
     # the layer table's bins and readings, on points made up for it
     made = [{"state": "forward_hidden", "ray_behind_m": d, "read": r}
             for d, r in ((None, "folded_backward"), (0.006, "folded_backward"), (0.008, "forward_hidden"),
@@ -490,8 +491,9 @@ def test_hem_distance_rebuilds_and_bins_the_border_distance(tiny_cfg, tmp_path, 
 
 def test_hem_fold_persistence_folds_border_points_and_measures_the_layers(tiny_cfg, capsys, load_script):
     """scripts/hem_fold_persistence.py: on the flat sheet the nearest other layer of a vertex is its
-    nearest grid neighbour at least FAR away; a run folds only non-corner border points and reports
-    each fold's width, face and layer distances before the release and after."""
+    nearest grid neighbour at least FAR away; a run folds only non-corner border points, brings another layer of
+    the sheet nearer to the pinched vertex than on the flat sheet, and reports each fold's width,
+    face and layer distances before the release and after."""
     import argparse
 
     hf = load_script("scripts/hem_fold_persistence.py")
@@ -501,15 +503,17 @@ def test_hem_fold_persistence_folds_border_points_and_measures_the_layers(tiny_c
         spacing = sorted(s for s in (w.cloth.width / (nx - 1), w.cloth.height / (ny - 1)) if s >= hf.FAR)[0]
         for v in (int(w.scene.corners[0]), int(w.scene.border[3]), w.scene.nvert // 2):
             assert hf.nearest_layer(w.scene, v) == pytest.approx(spacing, abs=1e-6)
-    args = argparse.Namespace(folds=2, width=(0.02, 0.04), gap=0.01, clear=0.1, follow=1.0, tol=0.005)
+    args = argparse.Namespace(folds=2, width=(0.10, 0.12), gap=0.01, clear=0.1, follow=1.0, tol=0.005)
     rows = hf.run((cfg, 5, args))
     assert len(rows) == 2
     with World(cloth_params(cfg["cloth"]), cfg["world"], cfg["camera"]) as w:
         corners, border = set(w.scene.corners.tolist()), set(w.scene.border.tolist())
     for seed, v, width, side, before, after in rows:
         assert seed == 5 and v in border and v not in corners
-        assert 0.02 <= width <= 0.04 and side in (1.0, -1.0)
-        assert 0 < before < 1 and 0 < after < 1
+        assert 0.10 <= width <= 0.12 and side in (1.0, -1.0)
+        # folds about two grid spacings wide bring another layer nearer than the flat sheet's
+        assert 0 < before < spacing and 0 < after < 1
+    assert min(r[4] for r in rows) < 0.015      # one of them formed: a layer within --touch's default
     assert hf.main(["--cloth", "train", "--configurations", "1", "--folds", "1", "--workers", "1",
                     "--set", "cloth.grid=[9,7]", "--set", "world.settle.max_time=1.0", "--follow", "1.0"]) == 0
     out = capsys.readouterr().out
