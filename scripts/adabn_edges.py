@@ -24,15 +24,13 @@ from pathlib import Path
 import numpy as np
 
 import unfolding  # noqa: F401  (import-order guard: edgenet before mujoco)
-from edgenet.evaluation import (configuration_bootstrap, configuration_counts, frame_probabilities,
-                                score_methods, script_pipeline, validation_frames)
+from edgenet.evaluation import (configuration_bootstrap, configuration_counts, configuration_range,
+                                frame_probabilities, score_methods, script_pipeline, validation_frames)
+from edgenet.frames import load_frames
 
 
 def set_frames(spec: str, pp):
     """'DATASET' or 'DATASET:a:b' -> Frames of those configurations; a bad spec ends the script."""
-    from edgenet.evaluation import configuration_range
-    from edgenet.frames import load_frames
-
     try:
         root, idx = configuration_range(spec)
     except ValueError as e:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from tqdm import tqdm
 
-from clothsim.dataset import save_figure_atomic, write_text_atomic
+from clothsim.dataset import Dataset, save_figure_atomic, write_text_atomic
 
 from .frames import PHYSICAL, Frames
 from .pipeline import fuse
@@ -175,8 +175,6 @@ def configuration_range(spec: str) -> tuple[str, list[int]]:
     """'DATASET' or 'DATASET:a:b' (configurations a..b-1) -> (root, configuration indices), the
     form the scripts take a part of a dataset in. It lives here, not in clothsim, because every
     clothsim module is part of the closed-loop attempts' cache fingerprint (unfolding.episodes)."""
-    from clothsim.dataset import Dataset
-
     root, *cut = spec.split(":")
     if cut and (len(cut) != 2 or not all(x.isdigit() for x in cut)):
         raise ValueError(f"set {spec!r}: expected DATASET or DATASET:a:b (whole numbers a < b)")
@@ -262,8 +260,6 @@ def run_perception(cfg, extra: dict | None = None) -> dict:
     import json
     import logging
     from pathlib import Path
-
-    from clothsim.dataset import Dataset
 
     from .frames import load_frames
     from .viz import edge_panel, save_png
