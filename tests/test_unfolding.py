@@ -585,6 +585,38 @@ def test_summary_splits_steps_by_the_waits_before_their_frame():
     assert list(s["steps_by_waits"]) == ["0", "1", "2"]
 
 
+def test_failed_attempts_are_split_by_how_they_ended():
+    """Each attempt that did not unfold counts under one ending: the Env's stop (step limit or drop,
+    told apart by world.env.max_steps), a simulation error, or a "done" the ground truth refused and
+    why; an unfolded attempt counts in none."""
+    from unfolding.report import ending, failed_endings
+
+    def rec(seed, done=False, held=(0, 1), adjacent=False, unfolded=False, actions=30, error=None):
+        r = _attempt_record("b", seed, unfolded, "fp")
+        r.update(declared_done=done, held_corners=list(held), adjacent_corners=adjacent, actions=actions, error=error)
+        return r
+
+    recs = [rec(1, done=True, held=(0, 1), adjacent=True, unfolded=True, actions=5),   # unfolded
+            rec(2, actions=30), rec(3, actions=31),                                  # step limit twice
+            rec(4, actions=7),                                                       # dropped
+            rec(5, actions=4, error="mj_step: unstable"),
+            rec(6, done=True, held=(3, -1)), rec(7, done=True, held=(-1, -1)),       # a hand off every corner
+            rec(8, done=True, held=(0, 2)),                                          # opposite corners
+            rec(9, done=True, held=(0, 1), adjacent=True)]                           # coverage short
+    assert [ending(r) for r in recs] == ["unfolded", "undeclared", "undeclared", "undeclared", "error",
+                                         "done_off_corner", "done_off_corner", "done_not_adjacent",
+                                         "done_short_coverage"]
+    s = summarise(recs)["b/own"]
+    assert s["endings"] == {"error": 1, "done_off_corner": 2, "done_not_adjacent": 1, "done_short_coverage": 1}
+    assert s["undeclared_actions"] == [30, 31, 7]
+    text = failed_endings({"b/own": s}, {"world": {"env": {"max_steps": 30}}})
+    assert text.splitlines()[1] == ("  b/own: 8 of 9: step limit 2; dropped 1; done off a corner 2; "
+                                    "done, corners not adjacent 1; done, coverage short 1; simulation error 1")
+    assert "dropped" not in failed_endings({"b/own": s}, {"world": {"env": {"max_steps": 7}}}).splitlines()[1]
+    s0 = summarise(recs[:1])["b/own"]
+    assert failed_endings({"b/own": s0}, {"world": {"env": {"max_steps": 30}}}).splitlines()[1] == "  b/own: 0 of 1"
+
+
 def test_report_merges_runs_counting_each_seed_once(tmp_path, capsys):
     """python -m unfolding.report: a cache holds the lines of older runs beside the new ones and
     two folders may share seeds; each (cloth, method, seed) counts once (the last line), a

@@ -21,6 +21,29 @@ def fmt_rate(k: int, n: int) -> str:
     return f"{100 * p:5.1f} % [{100 * lo:4.1f}, {100 * hi:5.1f}] ({k}/{n})"
 
 
+def ending(r: dict) -> str:
+    """How an attempt that did not unfold ended: a simulation error, the Env's stop (the step limit
+    or a dropped towel; tables() tells them apart by world.env.max_steps), or the policy's own
+    "done" and which part of the ground-truth success check that stop failed. A "done" with a hand
+    on no corner is the verify step passing a cloth held off its corner: the two can spread the
+    cloth as fully as two corners would."""
+    if r["unfolded"]:
+        return "unfolded"
+    if r["error"]:
+        return "error"
+    if not r["declared_done"]:
+        return "undeclared"
+    if min(r["held_corners"]) < 0:
+        return "done_off_corner"
+    if not r["adjacent_corners"]:
+        return "done_not_adjacent"
+    return "done_short_coverage"
+
+
+DONE_ENDINGS = {"done_off_corner": "done off a corner", "done_not_adjacent": "done, corners not adjacent",
+                "done_short_coverage": "done, coverage short"}
+
+
 def summarise(results: list) -> dict:
     """Per (cloth, method): attempts, unfolding, correct-in-all-steps, per-step accuracy, actions,
     the Table 1 outcome matrix and the corner-state confusion over judged lateral points."""
@@ -88,6 +111,8 @@ def summarise(results: list) -> dict:
             "declared_done": sum(r["declared_done"] for r in rs),
             "errors": sum(bool(r["error"]) for r in rs),
             "grasp_failures": sum(1 for r in rs for s in r["steps"] if s["action"] in ("grasp", "follow_edge") and s.get("ok") is False),
+            "endings": {e: sum(ending(r) == e for r in rs) for e in ("error", *DONE_ENDINGS)},
+            "undeclared_actions": [r["actions"] for r in rs if ending(r) == "undeclared"],
             "matrix": matrix, "confusion": conf.tolist(), "seeds": [r["seed"] for r in rs]}
     return out
 
@@ -149,6 +174,28 @@ def tables(summary: dict, cfg) -> str:
     L.append("simulated robot: IK is not modelled (reach limit off): 0 IK failures by construction; "
              "grasp failures (no cloth within the grasp radius) per cloth/method: "
              + ", ".join(f"{k} {s['grasp_failures']}" for k, s in summary.items()))
+    L.append("")
+    L.append(failed_endings(summary, cfg))
+    return "\n".join(L)
+
+
+def failed_endings(summary: dict, cfg) -> str:
+    """The attempts that did not unfold, by how they ended: a "done" that the ground truth refuses is
+    the policy's verify step (or its grasp) at fault, a step limit its planning, a drop the robot."""
+    max_steps = int(cfg["world"]["env"]["max_steps"])
+    L = ["attempts that did not unfold, by how they ended (done: the policy stopped, and the ground truth "
+         "found a hand on no corner (world.success.corner_tol), two corners that are not adjacent, or "
+         f"adjacent ones under world.success.min_coverage; step limit: world.env.max_steps = {max_steps} "
+         "actions; dropped: no gripper held the towel):"]
+    for k, s in summary.items():
+        if "endings" not in s:          # a summary written before the endings were kept
+            continue
+        und = s["undeclared_actions"]
+        parts = {"step limit": sum(a >= max_steps for a in und), "dropped": sum(a < max_steps for a in und),
+                 **{DONE_ENDINGS[e]: s["endings"][e] for e in DONE_ENDINGS}, "simulation error": s["endings"]["error"]}
+        failed = s["attempts"] - s["unfolded"]
+        L.append(f"  {k}: {failed} of {s['attempts']}" + ("" if not failed else ": " + "; ".join(
+            f"{name} {n}" for name, n in parts.items() if n)))
     return "\n".join(L)
 
 
