@@ -35,25 +35,31 @@ STAGES = [  # (row name, module, attribute): the functions timed (their callers'
 ]
 
 
-def _wrap(times: dict, name: str, fn):
+def _wrap(times: dict, name: str, fn, active: list, nested: set):
+    """fn timed into times[name]; a stage entered while another runs is noted in nested as
+    (outer, inner), since its time would then count twice in the shares."""
     def timed(*a, **k):
+        if active:
+            nested.add((active[-1], name))
+        active.append(name)
         t = time.perf_counter()
         try:
             return fn(*a, **k)
         finally:
             times[name][-1] += time.perf_counter() - t
+            active.pop()
     return timed
 
 
-def install(times: dict):
-    """Time each STAGES function where its callers look it up (module globals and classes).
-    Returns a function that puts the originals back."""
+def install(times: dict, nested: set):
+    """Time each STAGES function where its callers look it up (module globals and classes), noting
+    in nested any stage that runs inside another. Returns a function that puts the originals back."""
     import importlib
 
     import unfolding.policy as policy_mod
     import unfolding.statenet as statenet_mod
 
-    undo = []
+    undo, active = [], []
 
     def patch(owner, attr, value):
         # a class attribute it only inherits (OnnxPerception.probabilities) is removed again, not copied
@@ -66,9 +72,9 @@ def install(times: dict):
         if "." in attr:
             cls, meth = attr.split(".")
             owner = getattr(m, cls)
-            patch(owner, meth, _wrap(times, name, getattr(owner, meth)))
+            patch(owner, meth, _wrap(times, name, getattr(owner, meth), active, nested))
         else:
-            f = _wrap(times, name, getattr(m, attr))
+            f = _wrap(times, name, getattr(m, attr), active, nested)
             patch(m, attr, f)
             for user in (policy_mod, statenet_mod):
                 if getattr(user, attr, None) is not None and user is not m:
@@ -106,7 +112,8 @@ def main(argv=None) -> int:
         if len(obs) >= a.frames:
             break
     times: dict = defaultdict(list)
-    restore = install(times)
+    nested: set = set()
+    restore = install(times, nested)
     total = []
     try:
         for o in [obs[0]] + obs:          # the first: a warm-up (onnxruntime's first run)
@@ -128,6 +135,8 @@ def main(argv=None) -> int:
         v = np.asarray(times[name])
         print(f"{name:24s} {ms(v, 50):8.1f} {ms(v, 90):8.1f} {100 * v.sum() / np.sum(total):6.1f}%")
     print(f"{'whole decision':24s} {ms(total, 50):8.1f} {ms(total, 90):8.1f} {100.0:6.1f}%")
+    print("stages run inside another (their time would count twice): "
+          + (", ".join(f"{inner} in {outer}" for outer, inner in sorted(nested)) or "none"))
     return 0
 
 

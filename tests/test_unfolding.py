@@ -1751,12 +1751,14 @@ def test_locator_override_records_list_the_override_grasps(tmp_path):
 
 
 def test_controller_benchmark_times_each_stage_once(tiny_dataset, capsys, load_script):
-    """benchmarks/controller.py: every stage gets a row, the stages do not overlap (their shares
-    add up to at most the whole decision) and the whole decision is at least its largest stage."""
+    """benchmarks/controller.py: every stage gets a row, no timed stage runs inside another (so the
+    shares add up to at most the whole decision; a nesting is caught below), and the whole decision
+    is at least its largest stage."""
     bc = load_script("benchmarks/controller.py")
     assert bc.main(["--dataset", str(tiny_dataset), "--frames", "3", "models=release"]) == 0
     lines = capsys.readouterr().out.splitlines()
-    rows = {ln[:24].strip(): [float(x.rstrip("%")) for x in ln[24:].split()] for ln in lines[2:]}
+    assert lines[-1] == "stages run inside another (their time would count twice): none"
+    rows = {ln[:24].strip(): [float(x.rstrip("%")) for x in ln[24:].split()] for ln in lines[2:-1]}
     assert list(rows) == [name for name, *_ in bc.STAGES] + ["whole decision"]
     shares = [v[2] for k, v in rows.items() if k != "whole decision"]
     assert sum(shares) <= 100.0 + 1e-6 and rows["whole decision"][2] == 100.0
@@ -1774,3 +1776,10 @@ def test_controller_benchmark_times_each_stage_once(tiny_dataset, capsys, load_s
     assert unfolding.policy.analyse is unfolding.corners.analyse and unfolding.policy.locate is unfolding.corners.locate
     assert unfolding.statenet.lateral_input.__module__ == "unfolding.statenet"
     assert unfolding.statenet.lateral_input.__name__ == "lateral_input"
+
+    # the nesting check itself: a timed stage called from inside another is named
+    times, nested = {"outer": [0.0], "inner": [0.0]}, set()
+    active: list = []
+    inner = bc._wrap(times, "inner", lambda: 1, active, nested)
+    outer = bc._wrap(times, "outer", lambda: inner() + 1, active, nested)
+    assert outer() == 2 and inner() == 1 and nested == {("outer", "inner")} and active == []
