@@ -23,7 +23,7 @@ def fmt_rate(k: int, n: int) -> str:
 
 def ending(r: dict) -> str:
     """How an attempt that did not unfold ended: a simulation error, the Env's stop (the step limit
-    or a dropped towel; tables() tells them apart by world.env.max_steps), or the policy's own
+    or a dropped towel; failed_endings() tells them apart by world.env.max_steps), or the policy's own
     "done" and which part of the ground-truth success check that stop failed. A "done" with a hand
     on no corner is the verify step passing a cloth held off its corner: the two can spread the
     cloth as fully as two corners would."""
