@@ -44,6 +44,14 @@ DONE_ENDINGS = {"done_off_corner": "done off a corner", "done_not_adjacent": "do
                 "done_short_coverage": "done, coverage short"}
 
 
+def endings(rs: list) -> dict:
+    """summarise()'s entries for one cloth and method: each class's count, and the actions of the
+    attempts the Env stopped (failed_endings() splits them at world.env.max_steps)."""
+    ends = [ending(r) for r in rs]
+    return {"endings": {e: ends.count(e) for e in ("error", *DONE_ENDINGS)},
+            "undeclared_actions": [r["actions"] for r, e in zip(rs, ends) if e == "undeclared"]}
+
+
 def summarise(results: list) -> dict:
     """Per (cloth, method): attempts, unfolding, correct-in-all-steps, per-step accuracy, actions,
     the Table 1 outcome matrix and the corner-state confusion over judged lateral points."""
@@ -111,8 +119,7 @@ def summarise(results: list) -> dict:
             "declared_done": sum(r["declared_done"] for r in rs),
             "errors": sum(bool(r["error"]) for r in rs),
             "grasp_failures": sum(1 for r in rs for s in r["steps"] if s["action"] in ("grasp", "follow_edge") and s.get("ok") is False),
-            "endings": {e: sum(ending(r) == e for r in rs) for e in ("error", *DONE_ENDINGS)},
-            "undeclared_actions": [r["actions"] for r in rs if ending(r) == "undeclared"],
+            **endings(rs),
             "matrix": matrix, "confusion": conf.tolist(), "seeds": [r["seed"] for r in rs]}
     return out
 
@@ -188,8 +195,6 @@ def failed_endings(summary: dict, cfg) -> str:
          f"adjacent ones under world.success.min_coverage; step limit: world.env.max_steps = {max_steps} "
          "actions; dropped: no gripper held the towel):"]
     for k, s in summary.items():
-        if "endings" not in s:          # a summary written before the endings were kept
-            continue
         und = s["undeclared_actions"]
         parts = {"step limit": sum(a >= max_steps for a in und), "dropped": sum(a < max_steps for a in und),
                  **{DONE_ENDINGS[e]: s["endings"][e] for e in DONE_ENDINGS}, "simulation error": s["endings"]["error"]}
