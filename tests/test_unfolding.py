@@ -735,6 +735,25 @@ def test_cached_attempts_are_keyed_by_config_and_models(tmp_path, eval_cfg):
     assert fingerprint(c, "own") == b
 
 
+def test_the_modules_left_out_of_the_fingerprint_are_not_run_by_an_attempt():
+    """The cache fingerprint leaves out modules no attempt runs (editing them keeps a long
+    protocol's cached attempts); a worker's imports, its Env, controllers and policy, reach none."""
+    import subprocess
+    import sys
+
+    from unfolding.episodes import CLOTHSIM_NOT_IN_ATTEMPTS, NOT_IN_ATTEMPTS
+
+    left_out = [f"clothsim.{f[:-3]}" for f in CLOTHSIM_NOT_IN_ATTEMPTS] + [f"unfolding.{f[:-3]}" for f in NOT_IN_ATTEMPTS]
+    code = ("import sys, unfolding, clothsim.env, unfolding.controller, unfolding.policy, unfolding.corners, "
+            "unfolding.statenet, unfolding.episodes, edgenet.runtime; print(' '.join(sorted(sys.modules)))")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                       env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "osmesa")})
+    assert p.returncode == 0, p.stderr
+    loaded = set(p.stdout.split())
+    assert "clothsim.env" in loaded and "unfolding.policy" in loaded
+    assert not loaded & set(left_out), sorted(loaded & set(left_out))
+
+
 def test_cached_attempts_survive_a_cut_last_line(tmp_path, eval_cfg, monkeypatch):
     """A run killed mid-write leaves a cut line; the rerun keeps the whole records, does not redo
     them, and its own appends start on a new line."""

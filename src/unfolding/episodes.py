@@ -182,6 +182,10 @@ def _task(task):
 # release, the corner models' training, the offline scripts' view reader): editing them leaves
 # cached attempts valid
 NOT_IN_ATTEMPTS = ("report.py", "release.py", "statetrain.py", "views.py")
+# clothsim modules that no attempt runs: dataset generation, the dataset files (and the cache's
+# JSON lines, read before any attempt), dataset pictures. tests/test_unfolding.py checks that
+# the modules an attempt runs import none of them.
+CLOTHSIM_NOT_IN_ATTEMPTS = ("generate.py", "dataset.py", "contact_sheet.py")
 
 
 def fingerprint(cfg: dict, method: str | None = None) -> str:
@@ -209,7 +213,7 @@ def fingerprint(cfg: dict, method: str | None = None) -> str:
             # model gives the same fingerprint, so results made in two checkouts compare as one code
             h.update(f"{k}:".encode() + hashlib.sha256(Path(v).read_bytes()).digest())
     root = Path(__file__).resolve().parents[1]
-    files = [*sorted((root / "clothsim").rglob("*.py")),
+    files = [*(f for f in sorted((root / "clothsim").rglob("*.py")) if f.name not in CLOTHSIM_NOT_IN_ATTEMPTS),
              *(f for f in sorted((root / "unfolding").rglob("*.py")) if f.name not in NOT_IN_ATTEMPTS),
              *(root / "edgenet" / f for f in ("runtime.py", "pipeline.py", "preprocess.py"))]
     for f in files:
