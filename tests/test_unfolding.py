@@ -617,6 +617,20 @@ def test_failed_attempts_are_split_by_how_they_ended():
     assert failed_endings({"b/own": s0}, {"world": {"env": {"max_steps": 30}}}).splitlines()[1] == "  b/own: 0 of 1"
 
 
+def test_summary_gives_the_wall_time_of_the_attempts_that_kept_one(eval_cfg):
+    """wall_s (seconds in the worker) is averaged over the records that have it; records from
+    before it was kept count as untimed, and a run with none prints no wall-time line."""
+    from unfolding.report import tables
+
+    recs = [_attempt_record("c", s, True, "fp") for s in (1, 2, 3)]
+    recs[0]["wall_s"], recs[1]["wall_s"] = 10.0, 20.0
+    s = summarise(recs)
+    assert s["c/own"]["wall_s_mean"] == 15.0 and s["c/own"]["wall_s_attempts"] == 2
+    assert "  c/own: 15.0 (2/3)" in tables(s, eval_cfg).splitlines()
+    plain = summarise([_attempt_record("c", 1, True, "fp")])
+    assert plain["c/own"]["wall_s_mean"] is None and "wall time" not in tables(plain, eval_cfg)
+
+
 def test_report_merges_runs_counting_each_seed_once(tmp_path, capsys):
     """python -m unfolding.report: a cache holds the lines of older runs beside the new ones and
     two folders may share seeds; each (cloth, method, seed) counts once (the last line), a
@@ -802,7 +816,7 @@ def test_closed_loop_attempt_is_reproducible_and_resumes_from_its_cache(tmp_path
     r1 = run_attempts(c, [("train", "oracle", 100000, False)], 1, cache)
     assert len(r1) == 1 and len(cache.read_text().splitlines()) == 1
     r = r1[0]
-    assert r["method"] == "oracle" and 1 <= r["actions"] <= 8
+    assert r["method"] == "oracle" and 1 <= r["actions"] <= 8 and r["wall_s"] > 0
     assert r["unfolded"] == (r["adjacent_corners"] and r["coverage"] >= c["world"]["success"]["min_coverage"])
     assert r["classified_steps"] >= 1 and r["steps"][0]["phase"] == "analyse"
     # the same seed in this process, observed as the scoring scripts observe it (grasp_miss.py):

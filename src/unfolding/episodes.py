@@ -172,9 +172,14 @@ def _controller(method: str):
 
 
 def _task(task):
+    import time
+
     cloth, method, seed, record = task
+    t0 = time.perf_counter()
     r = run_attempt(_env(cloth), _controller(method), seed, record)
     r["cloth"] = cloth
+    # the attempt's own wall time in its worker (a paused or shared run keeps its total only)
+    r["wall_s"] = round(time.perf_counter() - t0, 2)
     return r
 
 

@@ -99,6 +99,8 @@ def summarise(results: list) -> dict:
                     k[1] += 1
                 w = 0
         hidden = [r for r in rs if r["hidden_seen"]]
+        # records from before wall_s was kept have none; the mean is over those that do
+        ws = [r["wall_s"] for r in rs if r.get("wall_s") is not None]
         matrix = {"both_ok": sum(r["correct_all_steps"] and r["unfolded"] for r in rs),
                   "classif_x_unfold_ok": sum((not r["correct_all_steps"]) and r["unfolded"] for r in rs),
                   "classif_ok_unfold_x": sum(r["correct_all_steps"] and not r["unfolded"] for r in rs),
@@ -115,6 +117,7 @@ def summarise(results: list) -> dict:
             "other_correct": other[0], "other_judged": other[1],
             "actions_mean": float(np.mean([r["actions"] for r in rs])) if rs else float("nan"),
             "actions_max": int(max(r["actions"] for r in rs)) if rs else 0,
+            "wall_s_mean": float(np.mean(ws)) if ws else None, "wall_s_attempts": len(ws),
             "hidden_attempts": len(hidden), "hidden_unfolded": sum(r["unfolded"] for r in hidden),
             "declared_done": sum(r["declared_done"] for r in rs),
             "errors": sum(bool(r["error"]) for r in rs),
@@ -178,6 +181,12 @@ def tables(summary: dict, cfg) -> str:
     for k, s in summary.items():
         L.append(f"  {k}: " + " ".join(str(row) for row in s["confusion"]))
     L.append("")
+    timed = {k: s for k, s in summary.items() if s.get("wall_s_mean") is not None}
+    if timed:
+        L.append("wall time per attempt in its worker (s; attempts timed / all):")
+        for k, s in timed.items():
+            L.append(f"  {k}: {s['wall_s_mean']:.1f} ({s['wall_s_attempts']}/{s['attempts']})")
+        L.append("")
     L.append("simulated robot: IK is not modelled (reach limit off): 0 IK failures by construction; "
              "grasp failures (no cloth within the grasp radius) per cloth/method: "
              + ", ".join(f"{k} {s['grasp_failures']}" for k, s in summary.items()))
