@@ -15,10 +15,13 @@ closest, last) and what the hand holds after the slide.
 With --depth-rules, each grasp is also replayed in thought with other depth rules for the target
 (policy.grasp.depth_percentile : depth_window_px): the world's own vertex pick on the cloth as it
 hangs before the grasp, scored as the world scores a held corner (the gripper does not touch the
-cloth on its way, so the pick is what the grasp would take).
+cloth on its way, so the pick is what the grasp would take). With --shifts, each grasp is replayed
+in thought the same way with its target moved outward (horizontally across the camera's view,
+toward the lateral point's side of the image) and up by the given metres.
 
   python scripts/grasp_miss.py --cloth b --seeds 100000-100019 [--method oracle|own] [--csv out.csv]
   python scripts/grasp_miss.py --cloth train --seeds 300000-300029 --depth-rules 25:3,10:3,0:3,25:1
+  python scripts/grasp_miss.py --cloth train --seeds 300000-300029 --shifts 0.01:0,0.02:0,0.01:0.01
 """
 from __future__ import annotations
 
@@ -90,7 +93,25 @@ def replay(env, ctl, dec, obs, rules) -> dict:
     return out
 
 
-def grasp_rows(env, ctl, seed: int, cloth: str, rules=(), follows=None) -> list[dict]:
+def shifted(env, obs, dec, shifts) -> dict:
+    """{"out:up": held a corner} for the grasp dec, had its target moved outward and up (m)."""
+    from clothsim.scoring import held_corners
+
+    sc, rb = env.world.scene, env.world.robot
+    tol = env.cfg["world"]["success"]["corner_tol"]
+    ex = obs["extrinsics"][:3, 0].astype(float).copy()
+    ex[2] = 0
+    ex /= np.linalg.norm(ex)
+    out_dir = ex if dec.side == "right" else -ex     # image right is the camera's +x
+    base = np.asarray(dec.action["target"], float)
+    res = {}
+    for o, u in shifts:
+        patch = rb._pick_vertices(base + o * out_dir + np.array([0.0, 0.0, u]))
+        res[f"{o:g}:{u:g}"] = bool(len(patch)) and held_corners(sc, [patch], tol)[0] >= 0
+    return res
+
+
+def grasp_rows(env, ctl, seed: int, cloth: str, rules=(), follows=None, shifts=()) -> list[dict]:
     """Grasp rows of one attempt (run_attempt's loop, observed); with a list `follows`, Follow-Edge
     rows are appended to it."""
     rows = []
@@ -124,6 +145,9 @@ def grasp_rows(env, ctl, seed: int, cloth: str, rules=(), follows=None) -> list[
                    "near_mat_m": round(mat, 4), "note": dec.note, "message": ""}
             if rules:
                 row.update({f"rule {k}": v for k, v in replay(env, ctl, dec, obs, rules).items()})
+            if shifts:
+                row["shift 0:0"] = shifted(env, obs, dec, [(0.0, 0.0)])["0:0"]
+                row.update({f"shift {k}": v for k, v in shifted(env, obs, dec, shifts).items()})
         _AT_PICK.clear()
         _SLIDE.clear()
         follow = follows is not None and dec.phase == "analyse" and dec.name == "follow_edge" and dec.side
@@ -157,6 +181,7 @@ def main(argv=None) -> int:
     ap.add_argument("--csv", default=None)
     ap.add_argument("--depth-rules", default="", help="percentile:window_px,... to replay each grasp with")
     ap.add_argument("--follow-edge", action="store_true", help="also score each Follow-Edge's slide")
+    ap.add_argument("--shifts", default="", help="out_m:up_m,... target shifts to replay each grasp with")
     ap.add_argument("overrides", nargs="*", help="evaluate config overrides, e.g. policy.grasp.push_in=0.0")
     a = ap.parse_args(argv)
     rules = []
@@ -166,6 +191,13 @@ def main(argv=None) -> int:
             rules.append((float(p), int(w)))
         except ValueError:
             ap.error(f"--depth-rules: expected percentile:window_px items such as 25:3,0:1, got {r!r}")
+    shifts = []
+    for r in (x for x in a.shifts.split(",") if x):
+        try:
+            o, u = r.split(":")
+            shifts.append((float(o), float(u)))
+        except ValueError:
+            ap.error(f"--shifts: expected out_m:up_m items such as 0.01:0,0.02:0.01, got {r!r}")
     setup = episode_setup(a.cloth, a.method, a.overrides)
     if setup is None:
         return 2
@@ -175,13 +207,13 @@ def main(argv=None) -> int:
     follows = [] if a.follow_edge else None
     rows = []
     for s in seeds(a.seeds):
-        r = grasp_rows(env, ctl, s, a.cloth, rules, follows)
+        r = grasp_rows(env, ctl, s, a.cloth, rules, follows, shifts)
         rows += r
         for x in r:
             print(f"{s} {x['true']:>16} pred {x['pred']:>16} img {x['img_px']:5.1f}px {x['img_m']:.3f}m "
                   f"ray {x['ray_m']:+.3f} d3 {x['d3_m']:.3f} near {x['near_mat_m']:.3f} held {x['held_corner']} patch {x.get('patch_mat_m', -1):.3f} "
                   f"moved {x.get('moved_m', -1):.3f}"
-                  + "".join(f" {k} {v}" for k, v in x.items() if k.startswith("rule ")),
+                  + "".join(f" {k} {v}" for k, v in x.items() if k.startswith(("rule ", "shift "))),
                   flush=True)
     ok = [x for x in rows if x["true"] == x["pred"] and x["held_corner"] is not None]
     for st in sorted({x["true"] for x in ok}):
@@ -196,6 +228,11 @@ def main(argv=None) -> int:
         for st in sorted({x["true"] for x in ok}):
             g = [x for x in ok if x["true"] == st]
             print(f"{k}: {st}: {sum(x[k] for x in g)} of {len(g)} would hold a corner")
+    for k in [k for k in (rows[0] if rows else {}) if k.startswith("shift ")]:
+        for st in sorted({x["true"] for x in rows}):
+            g = [x for x in rows if x["true"] == st and x["held_corner"] is not None]
+            print(f"{k}: every grasp of a true {st}: {sum(x[k] for x in g)} of {len(g)} would hold a corner "
+                  f"(in the loop {sum(bool(x['held_corner']) for x in g)})")
     for x in follows or []:
         print(f"follow-edge {x['seed']} {x['true']:>16} pred {x['pred']:>16} pinches {x['pinches']:2d} "
               f"first {x['first_m']} closest {x['closest_m']} last {x['last_m']} m held corner {x['held_corner']}")
