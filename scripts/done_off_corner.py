@@ -30,6 +30,7 @@ from clothsim.camera import project
 from edgenet.pipeline import z_ee_from
 from unfolding.corners import silhouette
 from unfolding.episodes import run_attempt
+from unfolding.policy import hands_line
 
 
 def hand_features(obs, pol, scene, held, window: int, gripper_half_m: float) -> tuple[list[dict], np.ndarray]:
@@ -40,11 +41,7 @@ def hand_features(obs, pol, scene, held, window: int, gripper_half_m: float) -> 
     below, gu, gv = pol.below_hands(obs, z_ee)
     rows = int(pol.cfg["verify"]["corner_rows_px"])
     H, W = full.shape
-    cc = np.arange(W)
-    if abs(gu[1] - gu[0]) > 1:
-        line = gv[0] + (cc - gu[0]) * (gv[1] - gv[0]) / (gu[1] - gu[0])
-    else:
-        line = np.full(W, gv.max())
+    line = hands_line(gu, gv, W)
     above_mask = full & (np.arange(H)[:, None] < line[None, :] - float(pol.cfg["verify"]["gripper_margin_px"]))
     out = []
     for k in (0, 1):

@@ -1172,6 +1172,18 @@ def test_policy_rejects_a_taper_rule_without_its_thresholds(eval_cfg):
         FoldingPolicy(pc, eval_cfg["world"]["labels"]["gamma"])
 
 
+def test_hands_line_passes_through_both_grippers_and_is_flat_when_they_share_a_column():
+    """below_hands cuts the silhouette at this line; done_off_corner.py counts the cloth above it."""
+    from unfolding.policy import hands_line
+
+    line = hands_line(np.array([10.0, 30.0]), np.array([40.0, 50.0]), 64)
+    assert line.shape == (64,)
+    assert line[10] == pytest.approx(40.0) and line[30] == pytest.approx(50.0)
+    assert line[20] == pytest.approx(45.0) and line[0] == pytest.approx(35.0)
+    flat = hands_line(np.array([20.0, 20.5]), np.array([40.0, 52.0]), 8)
+    assert np.allclose(flat, 52.0)
+
+
 def test_verify_rejects_an_asymmetric_spread_only_when_min_symmetry_is_set(world, eval_cfg):
     """verify.min_symmetry (null = off) rejects on its own: same frame, same other checks."""
     w, cfg = world

@@ -114,6 +114,15 @@ def symmetry(mask: np.ndarray, gu, gv) -> float:
     return float(np.logical_and(mask, mirror).sum() / union) if union else 0.0
 
 
+def hands_line(gu, gv, width: int) -> np.ndarray:
+    """(width,) image row of the line through the two grippers' pixels (gu, gv) at each column;
+    the lower gripper's row everywhere when they share a column."""
+    cc = np.arange(width)
+    if abs(gu[1] - gu[0]) > 1:
+        return gv[0] + (cc - gu[0]) * (gv[1] - gv[0]) / (gu[1] - gu[0])
+    return np.full(width, float(np.max(gv)))
+
+
 def span_symmetry(sym: float, span_m: float, span_ref_m: float | None) -> float:
     """The symmetry a spread with the same hand offset would measure between hands span_ref_m
     apart (None: sym as measured). A hand d metres short of its corner along the hem between the
@@ -720,13 +729,8 @@ class FoldingPolicy:
         gu, gv = self._gripper_pixels(obs).T
         if mask.sum() < self.cfg["corners"]["min_cloth_px"]:
             return None, gu, gv
-        H, W = mask.shape
-        cc = np.arange(W)
-        if abs(gu[1] - gu[0]) > 1:
-            line = gv[0] + (cc - gu[0]) * (gv[1] - gv[0]) / (gu[1] - gu[0])
-        else:
-            line = np.full(W, gv.max())
-        mask = mask & (np.arange(H)[:, None] >= line[None, :] + float(self.cfg["verify"]["gripper_margin_px"]))
+        line = hands_line(gu, gv, mask.shape[1])
+        mask = mask & (np.arange(mask.shape[0])[:, None] >= line[None, :] + float(self.cfg["verify"]["gripper_margin_px"]))
         return (mask if mask.sum() >= self.cfg["corners"]["min_cloth_px"] else None), gu, gv
 
     def _tension(self, obs, z_ee: float, n_path: int) -> Decision | None:
