@@ -146,8 +146,8 @@ def grasp_rows(env, ctl, seed: int, cloth: str, rules=(), follows=None, shifts=(
             if rules:
                 row.update({f"rule {k}": v for k, v in replay(env, ctl, dec, obs, rules).items()})
             if shifts:
-                row["shift 0:0"] = shifted(env, obs, dec, [(0.0, 0.0)])["0:0"]
-                row.update({f"shift {k}": v for k, v in shifted(env, obs, dec, shifts).items()})
+                # the unshifted pick first: the baseline every shift is read against
+                row.update({f"shift {k}": v for k, v in shifted(env, obs, dec, [(0.0, 0.0), *shifts]).items()})
         _AT_PICK.clear()
         _SLIDE.clear()
         follow = follows is not None and dec.phase == "analyse" and dec.name == "follow_edge" and dec.side
@@ -173,6 +173,18 @@ def grasp_rows(env, ctl, seed: int, cloth: str, rules=(), follows=None, shifts=(
     return rows
 
 
+def _pairs(ap, text: str, option: str, expected: str, first, second) -> list[tuple]:
+    """An option's comma-separated a:b items, each cast; a bad item is a usage error naming the option."""
+    out = []
+    for item in (x for x in text.split(",") if x):
+        try:
+            a, b = item.split(":")
+            out.append((first(a), second(b)))
+        except ValueError:
+            ap.error(f"{option}: expected {expected}, got {item!r}")
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--cloth", default="b")
@@ -184,20 +196,8 @@ def main(argv=None) -> int:
     ap.add_argument("--shifts", default="", help="out_m:up_m,... target shifts to replay each grasp with")
     ap.add_argument("overrides", nargs="*", help="evaluate config overrides, e.g. policy.grasp.push_in=0.0")
     a = ap.parse_args(argv)
-    rules = []
-    for r in (x for x in a.depth_rules.split(",") if x):
-        try:
-            p, w = r.split(":")
-            rules.append((float(p), int(w)))
-        except ValueError:
-            ap.error(f"--depth-rules: expected percentile:window_px items such as 25:3,0:1, got {r!r}")
-    shifts = []
-    for r in (x for x in a.shifts.split(",") if x):
-        try:
-            o, u = r.split(":")
-            shifts.append((float(o), float(u)))
-        except ValueError:
-            ap.error(f"--shifts: expected out_m:up_m items such as 0.01:0,0.02:0.01, got {r!r}")
+    rules = _pairs(ap, a.depth_rules, "--depth-rules", "percentile:window_px items such as 25:3,0:1", float, int)
+    shifts = _pairs(ap, a.shifts, "--shifts", "out_m:up_m items such as 0.01:0,0.02:0.01", float, float)
     setup = episode_setup(a.cloth, a.method, a.overrides)
     if setup is None:
         return 2
