@@ -32,6 +32,10 @@ $(STAMP): pyproject.toml constraints.txt
 
 setup: $(STAMP)
 
+# N whole minutes as Lightning's trainer.max_time (DD:HH:MM:SS, two-digit hours and minutes:
+# 90 -> 00:01:30:00); anything but a whole number stops make with a message naming the variable.
+minutes = $(if $(shell echo '$($(1))' | grep -Ex '[0-9]+'),$(shell printf '00:%02d:%02d:00' $$((10#$($(1)) / 60)) $$((10#$($(1)) % 60))),$(error $(1)=$($(1)): expected a whole number of minutes))
+
 # The main job on the embedded default, reduced in size so that it fits 20 minutes on 2 cores:
 # a small training-towel dataset, the edge classifiers trained briefly (DEMO_MINUTES each, two
 # at a time on one thread each: local beside global, then own beside the corner-state classifier
@@ -46,7 +50,7 @@ DEMO_ATTEMPTS ?= 2
 DEMO_METHODS ?= [own]
 DEMO_MAX_STEPS ?= 20
 DEMO = outputs/demo
-DEMO_TRAIN = $(PY) train.py dataset_dir=data/demo_train data=small threads=1 trainer.max_epochs=1000 trainer.max_time=00:00:$(shell printf %02d $(DEMO_MINUTES)):00 callbacks.progress.refresh_rate=50
+DEMO_TRAIN = $(PY) train.py dataset_dir=data/demo_train data=small threads=1 trainer.max_epochs=1000 trainer.max_time=$(call minutes,DEMO_MINUTES) callbacks.progress.refresh_rate=50
 DEMO_STATE_TIME = trainer.max_time=00:00:$(shell printf %02d:%02d $$(($(DEMO_STATE_SECONDS) / 60)) $$(($(DEMO_STATE_SECONDS) % 60)))
 demo: $(STAMP)
 	$(PY) -m clothsim.generate data=small workers=2 out=data/demo_train
@@ -92,7 +96,7 @@ TRAIN_THREADS ?= 2
 # same model on a slower or faster machine (a wall budget gave 37 own-model epochs on one machine
 # and 12 on another; the README's "The models" lists the epochs each recipe reached)
 TRAIN_EPOCHS ?=
-TRAIN_BUDGET = $(if $(TRAIN_EPOCHS),trainer.max_epochs=$(TRAIN_EPOCHS) trainer.max_time=null,trainer.max_epochs=1000 trainer.max_time=00:00:$(TRAIN_MINUTES):00)
+TRAIN_BUDGET = $(if $(TRAIN_EPOCHS),trainer.max_epochs=$(TRAIN_EPOCHS) trainer.max_time=null,trainer.max_epochs=1000 trainer.max_time=$(call minutes,TRAIN_MINUTES))
 TRAIN = $(PY) train.py threads=$(TRAIN_THREADS) $(TRAIN_BUDGET) callbacks.progress.refresh_rate=50
 
 train-local: $(STAMP) paper-data
@@ -108,7 +112,7 @@ train-all: train-local train-global train-own
 
 # A second stage from the best weights: lower learning rate, decayed on validation plateaus.
 FINETUNE_MINUTES ?= 20
-FINETUNE = $(PY) train.py threads=$(TRAIN_THREADS) trainer.max_epochs=1000 trainer.max_time=00:00:$(FINETUNE_MINUTES):00 callbacks.progress.refresh_rate=50 'model.scheduler={name:plateau,factor:0.3,patience:2}'
+FINETUNE = $(PY) train.py threads=$(TRAIN_THREADS) trainer.max_epochs=1000 trainer.max_time=$(call minutes,FINETUNE_MINUTES) callbacks.progress.refresh_rate=50 'model.scheduler={name:plateau,factor:0.3,patience:2}'
 best = $(firstword $(wildcard outputs/runs/$(1)/checkpoints/best-*.ckpt))
 
 finetune-local: $(STAMP)

@@ -769,9 +769,12 @@ def test_mirror_average_reads_the_mirrored_frames_pixel():
 
 
 @pytest.mark.parametrize("budget,epochs,max_time", [(["TRAIN_EPOCHS=3"], 3, None),
-                                                     (["TRAIN_MINUTES=45"], 1000, "00:00:45:00")])
+                                                     (["TRAIN_MINUTES=45"], 1000, "00:00:45:00"),
+                                                     (["TRAIN_MINUTES=3"], 1000, "00:00:03:00"),
+                                                     (["TRAIN_MINUTES=150"], 1000, "00:02:30:00")])
 def test_make_training_budget_is_epochs_or_wall_clock(budget, epochs, max_time):
-    # the Makefile's recipe line composes into the trainer budget it names (make -n: nothing runs)
+    # the Makefile's recipe line composes into the trainer budget it names (make -n: nothing runs),
+    # and Lightning's Timer takes it (it wants two-digit hours and minutes: 00:00:3:00 failed)
     import shlex
     import shutil
 
@@ -788,6 +791,22 @@ def test_make_training_budget_is_epochs_or_wall_clock(budget, epochs, max_time):
     cfg = compose("train", overrides)
     assert cfg.trainer.max_epochs == epochs
     assert cfg.trainer.max_time == max_time
+    if max_time is not None:
+        from lightning.pytorch.callbacks import Timer
+
+        Timer(duration=max_time)
+
+
+def test_make_training_minutes_must_be_whole():
+    import shutil
+
+    if shutil.which("make") is None:
+        pytest.skip("make is not installed")
+    root = Path(__file__).resolve().parents[1]
+    r = subprocess.run(["make", "-n", "-s", "-C", str(root), "train-scale-own", "TRAIN_MINUTES=2.5"],
+                       capture_output=True, text=True)
+    assert r.returncode != 0
+    assert "TRAIN_MINUTES=2.5: expected a whole number of minutes" in r.stderr
 
 
 def test_zoom_tta_at_zoom_one_gives_the_pipelines_probabilities_back(tiny_dataset, load_script):
