@@ -76,7 +76,9 @@ def fit(cfg: DictConfig, model, dm):
     for cb in callbacks:
         if isinstance(cb, pl.callbacks.ModelCheckpoint) and cb.best_model_path:
             best = cb.best_model_path
-            log.info("best checkpoint %s (%s = %s)", best, cb.monitor, cb.best_model_score)
+            score = cb.best_model_score
+            log.info("best checkpoint %s (%s = %s)", best, cb.monitor,
+                     "none" if score is None else f"{float(score):.4f}")
             if cb.best_model_score is not None:
                 metric = cb.best_model_score
     return (None if metric is None else float(metric)), best, out
