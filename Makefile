@@ -33,8 +33,8 @@ $(STAMP): pyproject.toml constraints.txt
 setup: $(STAMP)
 
 # N whole minutes as Lightning's trainer.max_time (DD:HH:MM:SS, two-digit hours and minutes:
-# 90 -> 00:01:30:00); anything but a whole number stops make with a message naming the variable.
-minutes = $(if $(shell echo '$($(1))' | grep -Ex '[0-9]+'),$(shell printf '00:%02d:%02d:00' $$((10#$($(1)) / 60)) $$((10#$($(1)) % 60))),$(error $(1)=$($(1)): expected a whole number of minutes))
+# 90 -> 00:01:30:00); anything but a whole number from 1 stops make with a message naming the variable.
+minutes = $(if $(shell echo '$($(1))' | grep -Ex '0*[1-9][0-9]*'),$(shell printf '00:%02d:%02d:00' $$((10#$($(1)) / 60)) $$((10#$($(1)) % 60))),$(error $(1)=$($(1)): expected a whole number of minutes, at least 1))
 
 # The main job on the embedded default, reduced in size so that it fits 20 minutes on 2 cores:
 # a small training-towel dataset, the edge classifiers trained briefly (DEMO_MINUTES each, two

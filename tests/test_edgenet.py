@@ -797,16 +797,17 @@ def test_make_training_budget_is_epochs_or_wall_clock(budget, epochs, max_time):
         Timer(duration=max_time)
 
 
-def test_make_training_minutes_must_be_whole():
+@pytest.mark.parametrize("minutes", ["2.5", "0", "45min"])
+def test_make_training_minutes_must_be_whole(minutes):
     import shutil
 
     if shutil.which("make") is None:
         pytest.skip("make is not installed")
     root = Path(__file__).resolve().parents[1]
-    r = subprocess.run(["make", "-n", "-s", "-C", str(root), "train-scale-own", "TRAIN_MINUTES=2.5"],
+    r = subprocess.run(["make", "-n", "-s", "-C", str(root), "train-scale-own", f"TRAIN_MINUTES={minutes}"],
                        capture_output=True, text=True)
     assert r.returncode != 0
-    assert "TRAIN_MINUTES=2.5: expected a whole number of minutes" in r.stderr
+    assert f"TRAIN_MINUTES={minutes}: expected a whole number of minutes, at least 1" in r.stderr
 
 
 def test_zoom_tta_at_zoom_one_gives_the_pipelines_probabilities_back(tiny_dataset, load_script):
