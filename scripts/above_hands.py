@@ -25,7 +25,7 @@ from clothsim.configs import compose
 from clothsim.env import TowelEnv
 from done_off_corner import hand_features
 from unfolding.policy import FoldingPolicy
-from verify_spreads import spread
+from verify_spreads import spreads
 
 
 def main(argv=None) -> int:
@@ -51,23 +51,18 @@ def main(argv=None) -> int:
         w = csv.DictWriter(fh, fields)
         if new:
             w.writeheader()
-        for seed in seeds(a.seeds):
-            for off in a.offsets:
-                r = spread(env, pol, pc, seed, off)
-                if r is None:
-                    print(f"{seed}: the initial position holds no corner", flush=True)
-                    break
-                obs = env._obs()
-                feats, _ = hand_features(obs, pol, env.world.scene, env.world.robot.held, a.window, a.gripper_half)
-                row = {"cloth": a.cloth, "seed": seed, "offset": off, "unfolded": int(r["unfolded"]),
-                       "coverage": round(float(r["coverage"]), 3), "accepted": int(r["accepted"]),
-                       **{f"{k}{h}": f[{"mat": "mat_m", "above": "above", "patch": "patch"}[k]]
-                          for h, f in enumerate(feats) for k in ("mat", "above", "patch")}}
-                w.writerow(row)
-                fh.flush()
-                print(f"{seed} {off:+d}: free hand {row['mat1']:.3f} m from a corner "
-                      f"({'on' if row['mat1'] <= tol else 'off'}), above {row['above0']}/{row['above1']}, "
-                      f"accepted {row['accepted']} ({time.time() - t0:.0f} s)", flush=True)
+        for seed, off, r in spreads(env, pol, pc, seeds(a.seeds), a.offsets):
+            obs = env._obs()
+            feats, _ = hand_features(obs, pol, env.world.scene, env.world.robot.held, a.window, a.gripper_half)
+            row = {"cloth": a.cloth, "seed": seed, "offset": off, "unfolded": int(r["unfolded"]),
+                   "coverage": round(float(r["coverage"]), 3), "accepted": int(r["accepted"]),
+                   **{f"{k}{h}": f[{"mat": "mat_m", "above": "above", "patch": "patch"}[k]]
+                      for h, f in enumerate(feats) for k in ("mat", "above", "patch")}}
+            w.writerow(row)
+            fh.flush()
+            print(f"{seed} {off:+d}: free hand {row['mat1']:.3f} m from a corner "
+                  f"({'on' if row['mat1'] <= tol else 'off'}), above {row['above0']}/{row['above1']}, "
+                  f"accepted {row['accepted']} ({time.time() - t0:.0f} s)", flush=True)
     print(f"rows appended to {a.csv}")
     return 0
 

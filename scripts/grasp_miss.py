@@ -72,21 +72,25 @@ def follow_row(env, dec, gt, info_after, cloth: str, seed: int) -> dict:
             "message": info_after["message"], "note": dec.note}
 
 
-def replay(env, ctl, dec, obs, rules) -> dict:
-    """{rule: held a corner} for the grasp dec, had its target's depth come from each rule."""
+def would_hold(env, target) -> bool:
+    """Whether a grasp at target would hold a corner: the world's own vertex pick on the cloth as it
+    hangs, scored as the world scores a held corner."""
     from clothsim.scoring import held_corners
 
+    patch = env.world.robot._pick_vertices(target)
+    tol = env.cfg["world"]["success"]["corner_tol"]
+    return bool(len(patch)) and held_corners(env.world.scene, [patch], tol)[0] >= 0
+
+
+def replay(env, ctl, dec, obs, rules) -> dict:
+    """{rule: held a corner} for the grasp dec, had its target's depth come from each rule."""
     g = ctl.policy.cfg["grasp"]
     keep = dict(g)
-    sc, rb = env.world.scene, env.world.robot
-    tol = env.cfg["world"]["success"]["corner_tol"]
     out = {}
     try:
         for pct, win in rules:
             g["depth_percentile"], g["depth_window_px"] = pct, win
-            t = ctl.policy.to_world(dec.pixels[0], obs, dec.analysis["mask"])
-            patch = rb._pick_vertices(t)
-            out[f"{pct:g}:{win}"] = bool(len(patch)) and held_corners(sc, [patch], tol)[0] >= 0
+            out[f"{pct:g}:{win}"] = would_hold(env, ctl.policy.to_world(dec.pixels[0], obs, dec.analysis["mask"]))
     finally:
         g.clear()
         g.update(keep)
@@ -95,10 +99,6 @@ def replay(env, ctl, dec, obs, rules) -> dict:
 
 def shifted(env, obs, dec, shifts) -> dict:
     """{"out:up": held a corner} for the grasp dec, had its target moved outward and up (m)."""
-    from clothsim.scoring import held_corners
-
-    sc, rb = env.world.scene, env.world.robot
-    tol = env.cfg["world"]["success"]["corner_tol"]
     ex = obs["extrinsics"][:3, 0].astype(float).copy()
     ex[2] = 0
     ex /= np.linalg.norm(ex)
@@ -106,8 +106,7 @@ def shifted(env, obs, dec, shifts) -> dict:
     base = np.asarray(dec.action["target"], float)
     res = {}
     for o, u in shifts:
-        patch = rb._pick_vertices(base + o * out_dir + np.array([0.0, 0.0, u]))
-        res[f"{o:g}:{u:g}"] = bool(len(patch)) and held_corners(sc, [patch], tol)[0] >= 0
+        res[f"{o:g}:{u:g}"] = would_hold(env, base + o * out_dir + np.array([0.0, 0.0, u]))
     return res
 
 

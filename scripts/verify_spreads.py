@@ -59,6 +59,18 @@ def spread(env, pol, pc, seed: int, offset: int):
             "accepted": done, "checks": checks, **env.outcome()}
 
 
+def spreads(env, pol, pc, seed_list, offsets):
+    """(seed, offset, spread) for each seed and offset; a seed whose initial position holds no corner
+    is reported and skipped."""
+    for seed in seed_list:
+        for off in offsets:
+            r = spread(env, pol, pc, seed, off)
+            if r is None:
+                print(f"{seed}: the initial position holds no corner", flush=True)
+                break
+            yield seed, off, r
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cloth", default="train")
@@ -72,26 +84,21 @@ def main():
     pol = FoldingPolicy(pc, gamma)
     arrays, meta = {}, []
     t0 = time.time()
-    for seed in seeds(a.seeds):
-        for off in a.offsets:
-            r = spread(env, pol, pc, seed, off)
-            if r is None:
-                print(f"{seed}: the initial position holds no corner", flush=True)
-                break
-            i = len(meta)
-            if r["mask"] is not None:
-                ys, xs = np.nonzero(r["mask"])
-                y0, x0 = ys.min(), xs.min()
-                arrays[f"mask{i}"] = r["mask"][y0:ys.max() + 1, x0:xs.max() + 1]
-                arrays[f"depth{i}"] = r["depth"][y0:ys.max() + 1, x0:xs.max() + 1].astype(np.float32)
-                arrays[f"origin{i}"] = np.array([y0, x0])
-            arrays[f"grippers{i}"] = np.stack([r["gu"], r["gv"]], 1)
-            arrays[f"hands{i}"] = r["hands"]     # (2, 3) m, world frame: the hands' span is metric
-            meta.append((seed, off, int(r["unfolded"]), float(r["coverage"]), *r["held_corners"],
-                         int(r["accepted"]), r["checks"].get("fill", -1.0), r["pulls"]))
-            print(f"{seed} offset {off:+d}: unfolded {int(r['unfolded'])} coverage {r['coverage']:.3f} held "
-                  f"{r['held_corners']} verify {'accept' if r['accepted'] else 'reject'} {r['checks']} "
-                  f"({time.time() - t0:.0f} s)", flush=True)
+    for seed, off, r in spreads(env, pol, pc, seeds(a.seeds), a.offsets):
+        i = len(meta)
+        if r["mask"] is not None:
+            ys, xs = np.nonzero(r["mask"])
+            y0, x0 = ys.min(), xs.min()
+            arrays[f"mask{i}"] = r["mask"][y0:ys.max() + 1, x0:xs.max() + 1]
+            arrays[f"depth{i}"] = r["depth"][y0:ys.max() + 1, x0:xs.max() + 1].astype(np.float32)
+            arrays[f"origin{i}"] = np.array([y0, x0])
+        arrays[f"grippers{i}"] = np.stack([r["gu"], r["gv"]], 1)
+        arrays[f"hands{i}"] = r["hands"]     # (2, 3) m, world frame: the hands' span is metric
+        meta.append((seed, off, int(r["unfolded"]), float(r["coverage"]), *r["held_corners"],
+                     int(r["accepted"]), r["checks"].get("fill", -1.0), r["pulls"]))
+        print(f"{seed} offset {off:+d}: unfolded {int(r['unfolded'])} coverage {r['coverage']:.3f} held "
+              f"{r['held_corners']} verify {'accept' if r['accepted'] else 'reject'} {r['checks']} "
+              f"({time.time() - t0:.0f} s)", flush=True)
     arrays["meta"] = np.array(meta, float)
     os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
     tmp = a.out + ".tmp.npz"
