@@ -77,8 +77,11 @@ grasp:
   depth_percentile_visible: null  # the same for a corner read as folded forward, visible (null =
                          # depth_percentile). Its corner lies on the flap in front of the sheet, and a
                          # thin flap can fill less than a quarter of the window: 0 takes the nearest
-                         # layer. Not the default: it was measured on test-cloth grasps only
-                         # (docs/grasp_miss_*.txt; README "Where c's and b's grasps fail")
+                         # layer. Not the default: on fresh seeds 0 held more of the corners read as
+                         # visible in thought (b-d 73 of 82 grasps against 67, the training towel 17 of
+                         # 17 against 15), but in closed loop b unfolded 55/60 with it against 57/60: on
+                         # a hidden fold misread as visible the nearest layer is the flap over the
+                         # corner (docs/grasp_visible_depth_prereg.txt, docs/grasp_visible_depth_loop.txt)
   push_in: 0.004         # m along the viewing ray: the sensor sees the cloth's front face
   inward_px: 2           # image targets are moved this far toward the cloth's centroid
   max_misses: 3          # grasps in a row that find no cloth (each aims further in) before a Shake
