@@ -81,7 +81,8 @@ grasp:
                          # visible in thought (b-d 73 of 82 grasps against 67, the training towel 17 of
                          # 17 against 15), but in closed loop b unfolded 55/60 with it against 57/60: on
                          # a hidden fold misread as visible the nearest layer is the flap over the
-                         # corner (docs/grasp_visible_depth_prereg.txt, docs/grasp_visible_depth_loop.txt)
+                         # corner (docs/grasp_visible_depth_prereg.txt, docs/grasp_visible_depth_loop.txt;
+                         # a later run on b's 100800-100899, chosen by nothing: 95/100 against 91/100)
   push_in: 0.004         # m along the viewing ray: the sensor sees the cloth's front face
   inward_px: 2           # image targets are moved this far toward the cloth's centroid
   max_misses: 3          # grasps in a row that find no cloth (each aims further in) before a Shake
