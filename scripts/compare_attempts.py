@@ -51,20 +51,30 @@ def judge(base: dict, new: dict) -> str:
 
 
 def changed(groups: dict) -> str:
-    """Per (cloth, method): the attempts whose action sequence differs, judged by judge()."""
-    lines = []
+    """Per (cloth, method): the attempts whose action sequence differs, judged by judge(); then, for a
+    method seen on more than one cloth, the pooled counts and their sign test (the pre-registrations
+    that judge several cloths at once judge by that line)."""
+    lines, pooled = [], {}
     for (cloth, method), pairs in groups.items():
         got = {"better": [], "worse": [], "tie": []}
         for b, n in pairs:
             if b.get("action_sequence") != n.get("action_sequence"):
                 got[judge(b, n)].append(f"{b['seed']} ({b['actions'] if int(b['unfolded']) else 'failed'}"
                                         f"->{n['actions'] if int(n['unfolded']) else 'failed'})")
-        k = sum(map(len, got.values()))
-        lines.append(f"{cloth} {method}: {k} of {len(pairs)} attempts changed: better {len(got['better'])}, "
-                     f"worse {len(got['worse'])}, ties {len(got['tie'])}; one-sided sign test p "
-                     f"{sign_test_greater(len(got['better']), len(got['worse'])):.3f}")
+        counts = [len(pairs)] + [len(got[key]) for key in ("better", "worse", "tie")]
+        lines.append(_changed_line(f"{cloth} {method}", *counts))
         lines += [f"  {key:6}: {', '.join(v)}" for key, v in got.items() if v]
+        pooled.setdefault(method, {})[cloth] = counts
+    for method, per_cloth in pooled.items():
+        if len(per_cloth) > 1:
+            lines.append(_changed_line(f"{method}, pooled over {', '.join(per_cloth)}",
+                                       *np.sum(list(per_cloth.values()), axis=0).tolist()))
     return "\n".join(lines)
+
+
+def _changed_line(name: str, n: int, better: int, worse: int, tie: int) -> str:
+    return (f"{name}: {better + worse + tie} of {n} attempts changed: better {better}, worse {worse}, ties {tie}; "
+            f"one-sided sign test p {sign_test_greater(better, worse):.3f}")
 
 
 def paired(base: list[dict], new: list[dict]) -> dict:

@@ -1539,7 +1539,8 @@ def test_compare_attempts_pairs_seeds_and_counts_discordant_ones(tmp_path):
 def test_compare_attempts_judges_changed_attempts(tmp_path):
     """compare_attempts.py's changed-attempt lines: only seeds whose action sequence differs count;
     failed -> unfolded and fewer actions are better, the reverse worse, equal outcome and count or
-    both failed a tie; the one-sided sign test is the binomial tail, hand-computed."""
+    both failed a tie; the one-sided sign test is the binomial tail, hand-computed; a method seen on
+    two cloths gets a pooled line."""
     import subprocess
     import sys
     from math import comb
@@ -1547,16 +1548,20 @@ def test_compare_attempts_judges_changed_attempts(tmp_path):
     head = "cloth,method,seed,unfolded,coverage,held_corners,correct_all_steps,classified_steps,correct_steps,actions,declared_done,error,action_sequence\n"
     row = lambda s, u, n, seq: f"b,own,{s},{u},1.0,0 1,0,1,1,{n},1,,{seq}\n"
     base, new = tmp_path / "base.csv", tmp_path / "new.csv"
+    row_d = lambda s, u, n, seq: row(s, u, n, seq).replace("b,", "d,", 1)
     base.write_text(head + row(1, 0, 30, "x") + row(2, 1, 9, "x") + row(3, 1, 5, "x") + row(4, 1, 7, "x y")
-                    + row(5, 0, 30, "x") + row(6, 1, 4, "same"))
+                    + row(5, 0, 30, "x") + row(6, 1, 4, "same") + row_d(1, 1, 8, "x") + row_d(2, 1, 3, "x"))
     new.write_text(head + row(1, 1, 12, "y") + row(2, 1, 6, "y") + row(3, 0, 30, "y") + row(4, 1, 7, "y x")
-                   + row(5, 0, 30, "y") + row(6, 1, 4, "same"))
+                   + row(5, 0, 30, "y") + row(6, 1, 4, "same") + row_d(1, 1, 5, "y") + row_d(2, 1, 3, "x"))
     r = subprocess.run([sys.executable, "scripts/compare_attempts.py", str(base), str(new), "--bootstrap", "0"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert "b own: 5 of 6 attempts changed: better 2, worse 1, ties 2; one-sided sign test p 0.500" in r.stdout, r.stdout
     assert "better: 1 (failed->12), 2 (9->6)" in r.stdout and "worse : 3 (5->failed)" in r.stdout, r.stdout
-    assert "tie   : 4 (7->7), 5 (failed->failed)" in r.stdout and "6 (" not in r.stdout.split("tie")[-1], r.stdout
+    assert "tie   : 4 (7->7), 5 (failed->failed)" in r.stdout and "6 (" not in r.stdout.split("tie   : 4")[-1].split("\n")[0], r.stdout
+    # a second cloth: its own line, then the method's pooled counts over both (b's 2/1/2 with d's 1/0/0)
+    assert "d own: 1 of 2 attempts changed: better 1, worse 0, ties 0; one-sided sign test p 0.500" in r.stdout, r.stdout
+    assert "own, pooled over b, d: 6 of 8 attempts changed: better 3, worse 1, ties 2; one-sided sign test p 0.312" in r.stdout, r.stdout
     sys.path.insert(0, "scripts")
     try:
         from compare_attempts import sign_test_greater

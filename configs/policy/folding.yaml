@@ -74,15 +74,16 @@ wait:                    # (this project's addition) a frame taken while the clo
 grasp:
   depth_window_px: 3     # depth of the target: a low percentile of the cloth pixels within this
   depth_percentile: 25   # radius (the silhouette's flying pixels lie behind the cloth)
-  depth_percentile_visible: null  # the same for a corner read as folded forward, visible (null =
+  depth_percentile_visible: 0  # the same for a corner read as folded forward, visible (null =
                          # depth_percentile). Its corner lies on the flap in front of the sheet, and a
                          # thin flap can fill less than a quarter of the window: 0 takes the nearest
-                         # layer. Not the default: on fresh seeds 0 held more of the corners read as
-                         # visible in thought (b-d 73 of 82 grasps against 67, the training towel 17 of
-                         # 17 against 15), but in closed loop b unfolded 55/60 with it against 57/60: on
-                         # a hidden fold misread as visible the nearest layer is the flap over the
-                         # corner (docs/grasp_visible_depth_prereg.txt, docs/grasp_visible_depth_loop.txt;
-                         # a later run on b's 100800-100899, chosen by nothing: 95/100 against 91/100)
+                         # layer. The default since the forty-third session: on fresh seeds 100900+
+                         # of a-d (290 attempts, pre-registered) it unfolded 284 against 279 with
+                         # null, 24 changed attempts better and 11 worse (sign test p 0.020), 7.61
+                         # actions against 7.96 (docs/grasp_visible_depth_loop2_prereg.txt,
+                         # docs/grasp_visible_depth_loop2.txt). The first closed-loop check (b
+                         # 100740-100799) had unfolded 55/60 against 57/60: on a hidden fold misread
+                         # as visible the nearest layer is the flap over the corner.
   push_in: 0.004         # m along the viewing ray: the sensor sees the cloth's front face
   inward_px: 2           # image targets are moved this far toward the cloth's centroid
   max_misses: 3          # grasps in a row that find no cloth (each aims further in) before a Shake
