@@ -88,7 +88,9 @@ def main(argv=None) -> int:
         return 2
     rows = samples(a.attempts, set(a.cloths) if a.cloths else None, a.fingerprint)
     if not rows:
-        print("error: no verify steps in " + ", ".join(a.attempts), file=sys.stderr)
+        held = sorted({str(r.get("cloth")) for r in records(a.attempts)})
+        print(f"error: no verify steps of cloths {a.cloths or 'all'} in " + ", ".join(a.attempts)
+              + (f"; the files hold attempts of cloths {held} (--cloths picks them)" if held else ""), file=sys.stderr)
         return 2
     pos = sum(r["unfolded"] for r in rows)
     print(f"{len(rows)} verify steps ({pos} unfolded, {len(rows) - pos} not) from cloths {a.cloths or 'all'}, "
