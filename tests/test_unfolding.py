@@ -907,9 +907,9 @@ def test_verify_threshold_sweep_counts_false_accepts_and_rejects(tmp_path):
     bad = subprocess.run([sys.executable, "scripts/verify_thresholds.py", str(tmp_path / "none.jsonl")],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "none.jsonl" in bad.stderr
-    only_a = subprocess.run([sys.executable, "scripts/verify_thresholds.py", str(f), "--cloths", "d"],
-                            capture_output=True, text=True)   # records exist, of other cloths: say which
-    assert only_a.returncode == 2 and "cloths ['d']" in only_a.stderr and "['a', 'train']" in only_a.stderr
+    other_cloths = subprocess.run([sys.executable, "scripts/verify_thresholds.py", str(f), "--cloths", "d"],
+                                  capture_output=True, text=True)   # records exist, of other cloths: say which
+    assert other_cloths.returncode == 2 and "cloths ['d']" in other_cloths.stderr and "['a', 'train']" in other_cloths.stderr
 
 
 def test_verify_counterfactual_replays_recorded_attempts_under_another_rule(tmp_path):
