@@ -94,7 +94,7 @@ TRAIN_MINUTES ?= 35
 TRAIN_THREADS ?= 2
 # TRAIN_EPOCHS=N trains each edge model for N epochs instead of TRAIN_MINUTES of wall clock: the
 # same model on a slower or faster machine (a wall budget gave 37 own-model epochs on one machine
-# and 12 on another; the README's "The models" lists the epochs each recipe reached)
+# and 12 on another; "The models" in docs/measured.md lists the epochs each recipe reached)
 TRAIN_EPOCHS ?=
 TRAIN_BUDGET = $(if $(TRAIN_EPOCHS),trainer.max_epochs=$(TRAIN_EPOCHS) trainer.max_time=null,trainer.max_epochs=1000 trainer.max_time=$(call minutes,TRAIN_MINUTES))
 TRAIN = $(PY) train.py threads=$(TRAIN_THREADS) $(TRAIN_BUDGET) callbacks.progress.refresh_rate=50
@@ -307,7 +307,7 @@ table3: $(STAMP)
 	$(MAKE) train-scale
 	$(MAKE) evaluate plots
 
-# Every model that `make reproduce` reads, with the recipes of the README's "The models" (the three edge
+# Every model that `make reproduce` reads, with the recipes of "The models" in docs/measured.md (the three edge
 # models, the corner-state classifier and the corner locator): `make -j2 models TRAIN_MINUTES=45
 # TRAIN_THREADS=1` runs two at a time, about 3 h on 2 cores.
 models: train-scale train-corner-state train-corner-locator
