@@ -1836,3 +1836,29 @@ def test_controller_benchmark_times_each_stage_once(tiny_dataset, capsys, load_s
     inner = bc._wrap(times, "inner", lambda: 1, active, nested)
     outer = bc._wrap(times, "outer", lambda: inner() + 1, active, nested)
     assert outer() == 2 and inner() == 1 and nested == {("outer", "inner")} and active == []
+
+
+def test_drive_controller_runs_the_release_through_the_controller_api(tmp_path, capsys, load_script):
+    """scripts/drive_controller.py, the README's controller example: the release's controller acts
+    on TowelEnv frames; it stops at --max-steps, writes one strip frame per decision, and refuses
+    an unknown cloth with a message that names the choices."""
+    import cv2
+
+    dc = load_script("scripts/drive_controller.py")
+    out = tmp_path / "strip.png"
+    small = ["train_cloth.grid=[13,9]", "world.robot.patch_radius=0.06", "world.settle.max_time=1.0"]
+    assert dc.main(["--cloth", "train", "--seed", "100000", "--max-steps", "2", "--out", str(out)] + small) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("step  1   analyse ") and lines[1].lstrip().startswith("-> ")
+    assert "[ground truth: {'unfolded': " in lines[1]
+    assert lines[2].startswith("step  2 ") and lines[3].lstrip().startswith("-> ")
+    assert not any(ln.startswith("step  3 ") for ln in lines) and lines[-1] == f"frames: {out}"
+    summary = [ln for ln in lines if ln.startswith("train seed 100000: ")]
+    assert len(summary) == 1 and "2 actions sent, --max-steps 2 reached; ground truth: " in summary[0]
+    img = cv2.imread(str(out))
+    assert img is not None and img.shape[1] == 2 * img.shape[0]      # two 200 x 200 frames side by side
+    assert not list(tmp_path.glob("*.tmp*"))
+    assert dc.main(["--cloth", "z"]) == 2
+    assert "--cloth must be one of ['a', 'b', 'c', 'd', 'train'], got 'z'" in capsys.readouterr().err
+    assert dc.main(["--cloth", "a", "no_such_key=1"]) == 2
+    assert "no_such_key" in capsys.readouterr().err
