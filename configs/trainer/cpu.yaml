@@ -9,3 +9,4 @@ log_every_n_steps: 10
 check_val_every_n_epoch: 1
 enable_progress_bar: true
 deterministic: false
+fast_dev_run: false        # true: one train and one val batch (debug=fast also writes no checkpoint and no export)
