@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 
 import unfolding  # noqa: F401  (import-order guard: edgenet before mujoco)
-import numpy as np
+from unfolding.report import strip
 
 
 def build(cloth: str, overrides: list[str]):
@@ -76,23 +76,6 @@ def drive(env, ctl, seed: int, *, max_steps: int | None = None, frames: list | N
     return {"seed": seed, "actions": sent, "ended": ended, "outcome": outcome}
 
 
-def strip(frames: list, path: Path, per_row: int = 8) -> None:
-    """The frames side by side, per_row to a row, written atomically as PNG."""
-    import cv2
-
-    rows = []
-    for i in range(0, len(frames), per_row):
-        row = frames[i:i + per_row]
-        row = row + [np.zeros_like(frames[0])] * (per_row - len(row)) if i else row
-        rows.append(np.hstack(row))
-    img = np.vstack(rows) if len(rows) > 1 else rows[0]
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.stem + ".tmp" + path.suffix)
-    if not cv2.imwrite(str(tmp), cv2.cvtColor(img, cv2.COLOR_RGB2BGR)):
-        raise OSError(f"could not write {tmp}")
-    tmp.replace(path)
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--cloth", default="a", help="train, a, b, c or d (evaluate.yaml's episode_cloths)")
@@ -121,7 +104,9 @@ def main(argv=None) -> int:
           + ("no action was sent" if o is None else
              f"{'unfolded' if o['unfolded'] else 'not unfolded'} (coverage {o['coverage']}, held corners {o['held_corners']})"))
     if frames:
-        strip(frames, a.out)
+        attempt = {"frames": frames, "cloth": a.cloth, "seed": a.seed, "method": ctl.method,
+                   "unfolded": bool(o and o["unfolded"])}
+        strip([attempt], a.out, max_frames=len(frames))   # evaluate.py's strip, one row
         print(f"frames: {a.out}")
     return 0
 
